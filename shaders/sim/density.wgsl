@@ -1,0 +1,49 @@
+// Stage 4, density and pressure: rho_i = sum_j m W_poly6(r_ij) (paper eq. 1 with phi = rho),
+// plus the wall continuum; p = max(0, k (rho - rho0)).
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var<storage, read> wall_table: array<vec4<f32>, 64>;
+@group(0) @binding(2) var<storage, read> pos_s: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read> ranges: array<vec2<u32>>;
+@group(0) @binding(4) var<storage, read_write> dens: array<vec2<f32>>;
+@group(0) @binding(5) var<storage, read_write> flags: array<atomic<u32>>;
+
+@compute @workgroup_size(WG)
+fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>,
+        @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = thread_index(wid, lid, nwg);
+    if (i >= params.num_particles) {
+        return;
+    }
+    let xi = pos_s[i].xyz;
+    let ci = cell_coord(xi);
+    var rho = 0.0;
+    for (var dz = -1; dz <= 1; dz++) {
+        for (var dy = -1; dy <= 1; dy++) {
+            for (var dx = -1; dx <= 1; dx++) {
+                let c = ci + vec3<i32>(dx, dy, dz);
+                if (!cell_inside(c)) {
+                    continue;
+                }
+                let r = ranges[cell_key(c)];
+                for (var j = r.x; j < r.y; j++) {
+                    let d = xi - pos_s[j].xyz;
+                    rho += params.mass * poly6(dot(d, d));
+                }
+            }
+        }
+    }
+    if (params.walls != 0u) {
+        var wall = 0.0;
+        for (var w = 0u; w < 6u; w++) {
+            wall += wall_sample(wall_distance(xi, w)).x;
+        }
+        rho += params.rest_density * wall;
+    }
+    let p = max(0.0, params.stiffness * (rho - params.rest_density));
+    if (!finite(rho) || !finite(p)) {
+        atomicOr(&flags[0], FLAG_DENSITY);
+        dens[i] = vec2<f32>(params.rest_density, 0.0);
+        return;
+    }
+    dens[i] = vec2<f32>(rho, p);
+}

@@ -1,0 +1,75 @@
+// Stage 6, forces: the momentum equation (paper eq. 2) as an acceleration: spiky pressure
+// gradient, viscosity Laplacian, surface tension of eq. (5) (cohesive sign), wall pressure, gravity.
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var<storage, read> wall_table: array<vec4<f32>, 64>;
+@group(0) @binding(2) var<storage, read> pos_s: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read> vel_s: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read> ranges: array<vec2<u32>>;
+@group(0) @binding(5) var<storage, read> dens: array<vec2<f32>>;
+@group(0) @binding(6) var<storage, read> normal: array<vec4<f32>>;
+@group(0) @binding(7) var<storage, read_write> accel: array<vec4<f32>>;
+@group(0) @binding(8) var<storage, read_write> flags: array<atomic<u32>>;
+
+@compute @workgroup_size(WG)
+fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>,
+        @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = thread_index(wid, lid, nwg);
+    if (i >= params.num_particles) {
+        return;
+    }
+    let xi = pos_s[i].xyz;
+    let vi = vel_s[i].xyz;
+    let rho_i = dens[i].x;
+    let p_i = dens[i].y;
+    let pi_term = p_i / (rho_i * rho_i);
+    let ci = cell_coord(xi);
+    let h2 = params.h * params.h;
+    var a_p = vec3<f32>(0.0);
+    var a_v = vec3<f32>(0.0);
+    var st = vec3<f32>(0.0);
+    for (var dz = -1; dz <= 1; dz++) {
+        for (var dy = -1; dy <= 1; dy++) {
+            for (var dx = -1; dx <= 1; dx++) {
+                let c = ci + vec3<i32>(dx, dy, dz);
+                if (!cell_inside(c)) {
+                    continue;
+                }
+                let r = ranges[cell_key(c)];
+                for (var j = r.x; j < r.y; j++) {
+                    let d = xi - pos_s[j].xyz;
+                    let r2 = dot(d, d);
+                    if (r2 >= h2) {
+                        continue;
+                    }
+                    let rho_j = dens[j].x;
+                    let nj = normal[j];
+                    if (nj.w < 1.5) {
+                        st += (params.mass / rho_j) * nj.xyz * poly6(r2);
+                    }
+                    if (j == i) {
+                        continue;
+                    }
+                    let rr = sqrt(r2);
+                    if (rr > 0.0) {
+                        let pj_term = dens[j].y / (rho_j * rho_j);
+                        a_p += params.mass * (pi_term + pj_term) * spiky_grad_mag(rr) * d / rr;
+                    }
+                    a_v += params.mass * (vel_s[j].xyz - vi) * (2.0 / (rho_i + rho_j)) * visc_lap(rr);
+                }
+            }
+        }
+    }
+    var a = a_p + params.viscosity * a_v - params.surface_tension * st;
+    if (params.walls != 0u) {
+        for (var w = 0u; w < 6u; w++) {
+            let s = wall_sample(wall_distance(xi, w));
+            a += wall_normal(w) * (2.0 * pi_term) * params.rest_density * s.y;
+        }
+    }
+    a += params.gravity.xyz;
+    if (!finite3(a)) {
+        atomicOr(&flags[0], FLAG_FORCES);
+        a = vec3<f32>(0.0);
+    }
+    accel[i] = vec4<f32>(a, 0.0);
+}

@@ -1,0 +1,77 @@
+// Stage 2, sort: a deterministic counting sort by cell key. The histogram's atomic counts do
+// not depend on the order the atomics land in; the scatter's do, so afterwards every cell's
+// slots are sorted by particle index, which makes the result equal to a stable sort.
+// Then the particle data is gathered into sorted order.
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var<storage, read> keys: array<u32>;
+@group(0) @binding(2) var<storage, read_write> count: array<atomic<u32>>;
+@group(0) @binding(3) var<storage, read> offset: array<u32>;
+@group(0) @binding(4) var<storage, read_write> cursor: array<atomic<u32>>;
+@group(0) @binding(5) var<storage, read_write> perm: array<u32>;
+@group(0) @binding(6) var<storage, read> pos: array<vec4<f32>>;
+@group(0) @binding(7) var<storage, read> vel: array<vec4<f32>>;
+@group(0) @binding(8) var<storage, read> ids: array<u32>;
+@group(0) @binding(9) var<storage, read_write> pos_s: array<vec4<f32>>;
+@group(0) @binding(10) var<storage, read_write> vel_s: array<vec4<f32>>;
+@group(0) @binding(11) var<storage, read_write> ids_s: array<u32>;
+@group(0) @binding(12) var<storage, read_write> keys_s: array<u32>;
+
+@compute @workgroup_size(WG)
+fn histogram(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>,
+             @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = thread_index(wid, lid, nwg);
+    if (i >= params.num_particles) {
+        return;
+    }
+    atomicAdd(&count[keys[i]], 1u);
+}
+
+@compute @workgroup_size(WG)
+fn scatter(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>,
+           @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = thread_index(wid, lid, nwg);
+    if (i >= params.num_particles) {
+        return;
+    }
+    let k = keys[i];
+    let slot = offset[k] + atomicAdd(&cursor[k], 1u);
+    perm[slot] = i;
+}
+
+// One thread per cell: insertion sort of the cell's slots by particle index.
+@compute @workgroup_size(WG)
+fn sort_cells(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>,
+              @builtin(num_workgroups) nwg: vec3<u32>) {
+    let c = thread_index(wid, lid, nwg);
+    if (c >= params.grid_dims.w) {
+        return;
+    }
+    let n = atomicLoad(&count[c]);
+    if (n < 2u) {
+        return;
+    }
+    let start = offset[c];
+    for (var a = start + 1u; a < start + n; a++) {
+        let v = perm[a];
+        var b = a;
+        while (b > start && perm[b - 1u] > v) {
+            perm[b] = perm[b - 1u];
+            b -= 1u;
+        }
+        perm[b] = v;
+    }
+}
+
+@compute @workgroup_size(WG)
+fn reorder(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>,
+           @builtin(num_workgroups) nwg: vec3<u32>) {
+    let k = thread_index(wid, lid, nwg);
+    if (k >= params.num_particles) {
+        return;
+    }
+    let j = perm[k];
+    pos_s[k] = pos[j];
+    vel_s[k] = vel[j];
+    ids_s[k] = ids[j];
+    keys_s[k] = keys[j];
+}

@@ -1,0 +1,172 @@
+//! SPH smoothing kernels (Mueller, Charypar, Gross 2003), the lattice calibration of the particle
+//! mass and the wall-boundary table, as written in docs/physics.md ("Kernels", "Particle mass",
+//! "Walls"). The f32 expressions here are the ones the WGSL twins (`shaders/common/kernel.wgsl`)
+//! evaluate.
+
+use std::f64::consts::PI;
+
+use crate::gpu::types::{SimParams, WALL_TABLE_LEN};
+
+/// Kernel normalisations for one smoothing radius (stored in `SimParams`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KernelConsts {
+    /// 315 / (64 pi h^9), 1/m^9.
+    pub poly6: f32,
+    /// 45 / (pi h^6), 1/m^6.
+    pub spiky_grad: f32,
+    /// 45 / (pi h^6), 1/m^6.
+    pub visc_lap: f32,
+}
+
+/// Kernel normalisations for smoothing radius `h` (m), computed in f64 and rounded once.
+pub fn kernel_consts(h: f32) -> KernelConsts {
+    let h = f64::from(h);
+    KernelConsts {
+        poly6: (315.0 / (64.0 * PI * h.powi(9))) as f32,
+        spiky_grad: (45.0 / (PI * h.powi(6))) as f32,
+        visc_lap: (45.0 / (PI * h.powi(6))) as f32,
+    }
+}
+
+/// poly6 `W(r)` (1/m^3) given `r2 = r^2` (m^2): `poly6 * d * d * d` with `d = h*h - r2`, for
+/// `r2 < h*h`, else 0. Every neighbour test in the CPU twin is this `r2 < h*h` in f32.
+#[inline]
+pub fn poly6(p: &SimParams, r2: f32) -> f32 {
+    let h2 = p.h * p.h;
+    if r2 < h2 {
+        let d = h2 - r2;
+        p.poly6 * d * d * d
+    } else {
+        0.0
+    }
+}
+
+/// Magnitude of the spiky gradient, `spiky_grad * d * d` with `d = h - r` (1/m^4), for
+/// `0 < r < h`, else 0. The vector is `-mag * r_ij / r`.
+#[inline]
+pub fn spiky_grad_mag(p: &SimParams, r: f32) -> f32 {
+    if r > 0.0 && r < p.h {
+        let d = p.h - r;
+        p.spiky_grad * d * d
+    } else {
+        0.0
+    }
+}
+
+/// Viscosity Laplacian `visc_lap * (h - r)` (1/m^5) for `r < h`, else 0.
+#[inline]
+pub fn visc_lap(p: &SimParams, r: f32) -> f32 {
+    if r < p.h {
+        p.visc_lap * (p.h - r)
+    } else {
+        0.0
+    }
+}
+
+/// Particle mass (kg) giving rest density `rest_density` (kg/m^3) to a particle inside an
+/// infinite cubic lattice of `spacing` (m): `rho0 / sum_{|x_j| < h} W(|x_j|)`, self included,
+/// summed in f64. Returns NaN unless `spacing` and `h` are positive and finite (callers validate).
+pub fn lattice_mass(rest_density: f32, spacing: f32, h: f32) -> f32 {
+    let (s, h) = (f64::from(spacing), f64::from(h));
+    if !(s > 0.0 && h > 0.0 && s.is_finite() && h.is_finite() && h / s < 1.0e3) {
+        return f32::NAN;
+    }
+    let c = 315.0 / (64.0 * PI * h.powi(9));
+    let h2 = h * h;
+    let n = (h / s).ceil() as i64;
+    let mut sum = 0.0f64;
+    for k in -n..=n {
+        for j in -n..=n {
+            for i in -n..=n {
+                let r2 = s * s * (i * i + j * j + k * k) as f64;
+                if r2 < h2 {
+                    let d = h2 - r2;
+                    sum += c * d * d * d;
+                }
+            }
+        }
+    }
+    (f64::from(rest_density) / sum) as f32
+}
+
+/// `D(u)`: poly6 integrated over the half-space beyond a wall at distance `u h` (dimensionless).
+/// Closed form `315/256 * (G(1) - G(u))`, `G(z) = z - 4/3 z^3 + 6/5 z^5 - 4/7 z^7 + z^9/9`.
+pub fn wall_d_exact(u: f64) -> f64 {
+    let g = |z: f64| {
+        let z2 = z * z;
+        z * (1.0 + z2 * (-4.0 / 3.0 + z2 * (6.0 / 5.0 + z2 * (-4.0 / 7.0 + z2 / 9.0))))
+    };
+    315.0 / 256.0 * (g(1.0) - g(u))
+}
+
+/// `A(u)` (1/m): spiky kernel `15/(pi h^6) (h - r)^3` integrated over the plane at distance `u h`,
+/// `30/h ((1-u)^4/4 - (1-u)^5/5)`.
+pub fn wall_a_exact(u: f64, h: f64) -> f64 {
+    let e = 1.0 - u;
+    30.0 / h * (e.powi(4) / 4.0 - e.powi(5) / 5.0)
+}
+
+/// `B(u)`: `h^2` times the half-space integral of `(z / r^3) W` (dimensionless). The inner
+/// integral over the plane at height z is `2 pi (P(h) - P(z))`, `P(s) = -h^6/s - 3h^4 s + h^2 s^3
+/// - s^5/5`; `z (P(h) - P(z))` is a polynomial, so the outer integral is closed too:
+/// `315/32 * (Q(1) - Q(u))`, `Q(v) = v - 8/5 v^2 + v^3 - v^5/5 + v^7/35`.
+pub fn wall_b_exact(u: f64) -> f64 {
+    let q = |v: f64| v - 1.6 * v * v + v.powi(3) - v.powi(5) / 5.0 + v.powi(7) / 35.0;
+    315.0 / 32.0 * (q(1.0) - q(u))
+}
+
+/// The wall table: `table[i] = (D, A, B, 0)` at `d = i h / 63`, computed in f64.
+pub fn wall_table(h: f32) -> [[f32; 4]; WALL_TABLE_LEN] {
+    let h = f64::from(h);
+    let last = (WALL_TABLE_LEN - 1) as f64;
+    let mut t = [[0.0f32; 4]; WALL_TABLE_LEN];
+    for (i, e) in t.iter_mut().enumerate() {
+        let u = i as f64 / last;
+        *e = [wall_d_exact(u) as f32, wall_a_exact(u, h) as f32, wall_b_exact(u) as f32, 0.0];
+    }
+    t
+}
+
+/// `(D, A, B)` at wall distance `d` (m) by linear interpolation: `f = d / h * 63`,
+/// `i0 = min(floor f, 62)`, `t = f - i0`, `a * (1 - t) + b * t` (WGSL `mix`). `d < 0` counts as 0;
+/// `d >= h` (or NaN) gives 0.
+pub fn wall_sample(table: &[[f32; 4]; WALL_TABLE_LEN], d: f32, h: f32) -> [f32; 3] {
+    if d.is_nan() || d >= h {
+        return [0.0; 3];
+    }
+    let last = (WALL_TABLE_LEN - 1) as f32;
+    let f = d.max(0.0) / h * last;
+    let i0 = (f.floor() as usize).min(WALL_TABLE_LEN - 2);
+    let t = f - i0 as f32;
+    let (a, b) = (table[i0], table[i0 + 1]);
+    [
+        a[0] * (1.0 - t) + b[0] * t,
+        a[1] * (1.0 - t) + b[1] * t,
+        a[2] * (1.0 - t) + b[2] * t,
+    ]
+}
+
+/// Calls `f(n_w, [D, A, B])` for each domain wall closer than h to `x` (m), in the order x-min,
+/// x-max, y-min, y-max, z-min, z-max; `n_w` is the wall's inward unit normal and
+/// `d = clamp(x - min, 0, h)` (or `max - x`).
+pub fn for_each_wall(
+    p: &SimParams,
+    table: &[[f32; 4]; WALL_TABLE_LEN],
+    x: [f32; 3],
+    mut f: impl FnMut([f32; 3], [f32; 3]),
+) {
+    for a in 0..3 {
+        let lo = (x[a] - p.domain_min[a]).max(0.0).min(p.h);
+        if lo < p.h {
+            let mut n = [0.0; 3];
+            n[a] = 1.0;
+            f(n, wall_sample(table, lo, p.h));
+        }
+        let hi = (p.domain_max[a] - x[a]).max(0.0).min(p.h);
+        if hi < p.h {
+            let mut n = [0.0; 3];
+            n[a] = -1.0;
+            f(n, wall_sample(table, hi, p.h));
+        }
+    }
+}

@@ -1,0 +1,177 @@
+//! The CPU reference twin of every SPH stage (docs/physics.md): one file per stage with the
+//! same name and loop order as `shaders/sim/*.wgsl`, f32 sums in the documented order, so tests
+//! can compare GPU and CPU stage by stage. Each particle's sums run on one rayon thread, so the
+//! results do not depend on the thread count.
+
+pub mod cells;
+pub mod density;
+pub mod forces;
+pub mod integrate;
+pub mod kernel;
+pub mod normals;
+pub mod ranges;
+pub mod sort;
+
+use rayon::prelude::*;
+
+use crate::gpu::types::{SimParams, WALL_TABLE_LEN};
+
+/// Flag bit: a non-finite density or pressure.
+pub const FLAG_DENSITY: u32 = 1;
+/// Flag bit: a non-finite normal.
+pub const FLAG_NORMALS: u32 = 2;
+/// Flag bit: a non-finite acceleration.
+pub const FLAG_FORCES: u32 = 4;
+/// Flag bit: a non-finite velocity or position.
+pub const FLAG_INTEGRATE: u32 = 8;
+
+#[inline]
+pub(crate) fn xyz(v: [f32; 4]) -> [f32; 3] {
+    [v[0], v[1], v[2]]
+}
+
+/// Maps every slot in parallel; `None` (a non-finite result) writes `zero` and sets `bit`.
+pub(crate) fn collect_flagged<T: Send + Copy>(
+    n: usize,
+    bit: u32,
+    zero: T,
+    f: impl Fn(usize) -> Option<T> + Sync + Send,
+) -> (Vec<T>, u32) {
+    let got: Vec<Option<T>> = (0..n).into_par_iter().map(f).collect();
+    let flags = if got.iter().all(Option::is_some) { 0 } else { bit };
+    (got.into_iter().map(|v| v.unwrap_or(zero)).collect(), flags)
+}
+
+/// Maps every slot in parallel; `f` returns the value to write and whether it was finite.
+pub(crate) fn collect_flagged_with<T: Send>(
+    n: usize,
+    bit: u32,
+    f: impl Fn(usize) -> (T, bool) + Sync + Send,
+) -> (Vec<T>, u32) {
+    let got: Vec<(T, bool)> = (0..n).into_par_iter().map(f).collect();
+    let flags = if got.iter().all(|g| g.1) { 0 } else { bit };
+    (got.into_iter().map(|g| g.0).collect(), flags)
+}
+
+/// Keys of the up to 27 cells around cell `c`, z outermost, then y, then x, offsets -1, 0, +1,
+/// skipping cells outside the grid: the visit order of every neighbour loop.
+pub fn neighbour_cells(p: &SimParams, c: [i32; 3]) -> impl Iterator<Item = u32> {
+    let d = [p.grid_dims[0] as i32, p.grid_dims[1] as i32, p.grid_dims[2] as i32];
+    (-1i32..=1).flat_map(move |dz| {
+        (-1i32..=1).flat_map(move |dy| {
+            (-1i32..=1).filter_map(move |dx| {
+                let q = [c[0] + dx, c[1] + dy, c[2] + dz];
+                let inside = (0..3).all(|a| q[a] >= 0 && q[a] < d[a]);
+                inside.then(|| (q[0] + d[0] * (q[1] + d[1] * q[2])) as u32)
+            })
+        })
+    })
+}
+
+/// Calls `f(j, r_ij, r^2)` for every sorted slot j with `r^2 < h*h` (self included) around
+/// position `xi` (m), in the documented order: `neighbour_cells`, then slots ascending.
+/// `r_ij = xi - x_j` per component and `r^2 = rx*rx + ry*ry + rz*rz`, in f32.
+#[inline]
+pub fn for_each_neighbour(
+    p: &SimParams,
+    pos_s: &[[f32; 4]],
+    ranges: &[[u32; 2]],
+    xi: [f32; 3],
+    mut f: impl FnMut(usize, [f32; 3], f32),
+) {
+    let h2 = p.h * p.h;
+    for c in neighbour_cells(p, cells::cell_coord(p, xi)) {
+        let [start, end] = ranges[c as usize];
+        for (j, xj) in pos_s.iter().enumerate().take(end as usize).skip(start as usize) {
+            let rij = [xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]];
+            let r2 = rij[0] * rij[0] + rij[1] * rij[1] + rij[2] * rij[2];
+            if r2 < h2 {
+                f(j, rij, r2);
+            }
+        }
+    }
+}
+
+/// A whole CPU simulation stepping the documented stage order.
+#[derive(Clone, Debug)]
+pub struct CpuSim {
+    pub params: SimParams,
+    /// Wall table for `params.h` (`kernel::wall_table`).
+    pub table: [[f32; 4]; WALL_TABLE_LEN],
+    /// Positions (m), velocities (m/s) and stable ids, in the order of the last step's slots.
+    pub pos: Vec<[f32; 4]>,
+    pub vel: Vec<[f32; 4]>,
+    pub id: Vec<u32>,
+    /// `(rho, p)` and `(n, class)` of the last step, same order as `pos`.
+    pub dens: Vec<[f32; 2]>,
+    pub normal: Vec<[f32; 4]>,
+    /// OR of the stages' non-finite flags (`FLAG_*`) since construction.
+    pub flags: u32,
+}
+
+/// Outputs of stages 1-5 for the current state.
+struct Analysed {
+    sorted: sort::Sorted,
+    ranges: Vec<[u32; 2]>,
+    dens: Vec<[f32; 2]>,
+    normal: Vec<[f32; 4]>,
+    flags: u32,
+}
+
+impl CpuSim {
+    /// A simulation of `pos.len()` particles with ids `0..n`. `vel` is matched to `pos` by
+    /// index (missing entries are zero, extra ones dropped). The particle count is `pos.len()`.
+    pub fn new(params: SimParams, pos: Vec<[f32; 4]>, mut vel: Vec<[f32; 4]>) -> Self {
+        let n = pos.len();
+        vel.resize(n, [0.0; 4]);
+        CpuSim {
+            table: kernel::wall_table(params.h),
+            params,
+            pos,
+            vel,
+            id: (0..n as u32).collect(),
+            dens: vec![[0.0; 2]; n],
+            normal: vec![[0.0; 4]; n],
+            flags: 0,
+        }
+    }
+
+    fn run_to_normals(&self) -> Analysed {
+        let p = &self.params;
+        let keys = cells::cells(p, &self.pos);
+        let sorted = sort::sort(p, &keys, &self.pos, &self.vel, &self.id);
+        let ranges = ranges::ranges(p, &sorted.count, &sorted.offset);
+        let (dens, f1) = density::density_checked(p, &self.table, &sorted.pos_s, &ranges);
+        let (normal, f2) = normals::normals_checked(p, &self.table, &sorted.pos_s, &dens, &ranges);
+        Analysed { sorted, ranges, dens, normal, flags: f1 | f2 }
+    }
+
+    /// One substep: cells, sort, ranges, density, normals, forces, integrate. Afterwards every
+    /// array is in the sorted order of this step.
+    pub fn step(&mut self) {
+        let a = self.run_to_normals();
+        let p = &self.params;
+        let s = &a.sorted;
+        let (accel, f3) =
+            forces::forces_checked(p, &self.table, &s.pos_s, &s.vel_s, &a.dens, &a.normal, &a.ranges);
+        let (next, f4) = integrate::integrate_checked(p, &s.pos_s, &s.vel_s, &accel, &s.id_s);
+        self.pos = next.pos;
+        self.vel = next.vel;
+        self.id = next.id;
+        self.dens = a.dens;
+        self.normal = a.normal;
+        self.flags |= a.flags | f3 | f4;
+    }
+
+    /// Stages cells to normals without integration; pos, vel, id, dens and normal are then all
+    /// in sorted order (the state the renderer sees).
+    pub fn analyse(&mut self) {
+        let a = self.run_to_normals();
+        self.pos = a.sorted.pos_s;
+        self.vel = a.sorted.vel_s;
+        self.id = a.sorted.id_s;
+        self.dens = a.dens;
+        self.normal = a.normal;
+        self.flags |= a.flags;
+    }
+}

@@ -1,0 +1,77 @@
+//! WGSL sources embedded at build time, with a tiny import step: a stage is the concatenation of
+//! the shared files it needs and its own file, with `@WG@` replaced by its workgroup size.
+
+use crate::error::{Result, TidalError};
+use crate::gpu::GpuContext;
+
+pub const PARAMS: &str = include_str!("../../shaders/common/params.wgsl");
+pub const GRID: &str = include_str!("../../shaders/common/grid.wgsl");
+pub const KERNEL: &str = include_str!("../../shaders/common/kernel.wgsl");
+
+/// Workgroup size of the per-particle and per-cell kernels.
+pub const WORKGROUP_SIZE: u32 = 128;
+/// Workgroup size (elements per block) of the prefix sum.
+pub const SCAN_WORKGROUP_SIZE: u32 = 256;
+
+/// A named shader: its imports, its own source and its workgroup size.
+pub struct ShaderSource {
+    pub name: &'static str,
+    pub imports: &'static [&'static str],
+    pub body: &'static str,
+    pub workgroup_size: u32,
+}
+
+macro_rules! sim_shader {
+    ($name:literal, $file:literal, [$($imp:expr),*], $wg:expr) => {
+        ShaderSource { name: $name, imports: &[$($imp),*], body: include_str!(concat!("../../shaders/", $file)), workgroup_size: $wg }
+    };
+}
+
+/// Every shader tidal builds; `tests/shaders.rs` validates each expanded source with naga.
+pub fn all() -> Vec<ShaderSource> {
+    vec![
+        sim_shader!("cells", "sim/cells.wgsl", [PARAMS, GRID], WORKGROUP_SIZE),
+        sim_shader!("sort", "sim/sort.wgsl", [PARAMS, GRID], WORKGROUP_SIZE),
+        sim_shader!("scan", "sim/scan.wgsl", [], SCAN_WORKGROUP_SIZE),
+        sim_shader!("scan_add", "sim/scan_add.wgsl", [], SCAN_WORKGROUP_SIZE),
+        sim_shader!("ranges", "sim/ranges.wgsl", [PARAMS, GRID], WORKGROUP_SIZE),
+        sim_shader!("density", "sim/density.wgsl", [PARAMS, GRID, KERNEL], WORKGROUP_SIZE),
+        sim_shader!("normals", "sim/normals.wgsl", [PARAMS, GRID, KERNEL], WORKGROUP_SIZE),
+        sim_shader!("forces", "sim/forces.wgsl", [PARAMS, GRID, KERNEL], WORKGROUP_SIZE),
+        sim_shader!("integrate", "sim/integrate.wgsl", [PARAMS, GRID], WORKGROUP_SIZE),
+        sim_shader!("spheres", "render/spheres.wgsl", [], WORKGROUP_SIZE),
+    ]
+}
+
+pub fn find(name: &str) -> Result<ShaderSource> {
+    all().into_iter().find(|s| s.name == name).ok_or_else(|| TidalError::Shader {
+        name: name.to_string(),
+        msg: "no such shader".into(),
+    })
+}
+
+impl ShaderSource {
+    /// The full WGSL text after imports and substitutions.
+    pub fn expanded(&self) -> String {
+        let mut s = String::new();
+        for imp in self.imports {
+            s.push_str(imp);
+            s.push('\n');
+        }
+        s.push_str(self.body);
+        s.replace("@WG@", &self.workgroup_size.to_string())
+    }
+
+    pub fn module(&self, ctx: &GpuContext) -> Result<wgpu::ShaderModule> {
+        let src = self.expanded();
+        let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(self.name),
+            source: wgpu::ShaderSource::Wgsl(src.into()),
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(TidalError::Shader { name: self.name.to_string(), msg: e.to_string() });
+        }
+        Ok(module)
+    }
+}

@@ -1,0 +1,177 @@
+//! The `tidal` binary: parses the command line, opens the GPU, runs the job on a worker
+//! thread and watches it. Exit codes: 0 success, 2 usage or scene error, 1 other failure.
+
+mod cli;
+
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::Parser;
+use tidal::error::TidalError;
+use tidal::gpu::GpuContext;
+use tidal::progress::{Command as Ctl, Event};
+use tidal::run::RenderJob;
+use tidal::scene::{Pass, Scene};
+use tidal::tui::{ProgressMode, WatchOutcome};
+
+fn main() -> ExitCode {
+    quiet_mesa_probe();
+    let cli = cli::Cli::parse();
+    match dispatch(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("tidal: error: {e:#}");
+            let code = e.downcast_ref::<TidalError>().map(|t| t.exit_code()).unwrap_or(1);
+            ExitCode::from(code as u8)
+        }
+    }
+}
+
+/// Mesa's Vulkan loader complains on stderr when `XDG_RUNTIME_DIR` is unset (headless boxes,
+/// CI, SSH without a session). Point it at a private folder so the warnings do not clutter
+/// the output or the TUI.
+fn quiet_mesa_probe() {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_some() {
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("tidal-runtime-{}", std::process::id()));
+    if std::fs::create_dir_all(&dir).is_ok() {
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let _ = std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700));
+        }
+        // SAFETY: called first thing in main, before any thread is started.
+        unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) };
+    }
+}
+
+fn usage(msg: String) -> anyhow::Error {
+    TidalError::Usage(msg).into()
+}
+
+fn dispatch(cli: cli::Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        cli::Command::Render(args) => render(args),
+        cli::Command::Scenes => {
+            for name in Scene::builtin_names() {
+                let scene = Scene::load(name, &[])?;
+                println!("{:<12} {:>9} particles  {}", name, scene.particle_count(), scene.description);
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        cli::Command::Info => info(),
+        cli::Command::Compare(args) => {
+            let opts = tidal::compare::CompareOptions {
+                threshold: args.threshold.unwrap_or(tidal::compare::DEFAULT_THRESHOLD),
+                diff_dir: args.diff.clone(),
+                json: args.json,
+                ..Default::default()
+            };
+            let report = tidal::compare::compare_paths(&args.expected, &args.actual, &opts)?;
+            if args.json {
+                println!("{}", report.to_json());
+            } else {
+                print!("{}", report.table());
+            }
+            Ok(if report.all_passed() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+        }
+        cli::Command::Encode(args) => {
+            let crf = args.crf.unwrap_or(tidal::output::video::DEFAULT_CRF);
+            let n = tidal::output::video::encode_folder(&args.frames_dir, &args.out, args.fps, crf)?;
+            println!("tidal: encoded {n} frames into {}", args.out.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        cli::Command::Bench(args) => tidal::bench::run(&args.into_options().map_err(usage)?).map(|_| ExitCode::SUCCESS).map_err(Into::into),
+    }
+}
+
+fn info() -> anyhow::Result<ExitCode> {
+    let (infos, chosen) = tidal::gpu::context::list_adapters()?;
+    if infos.is_empty() {
+        return Err(TidalError::NoAdapter(String::new()).into());
+    }
+    println!("adapters:");
+    for (i, a) in infos.iter().enumerate() {
+        let mark = if Some(i) == chosen { "*" } else { " " };
+        println!(" {mark} [{i}] {}", tidal::gpu::context::describe(a));
+    }
+    let ctx = GpuContext::new()?;
+    println!("chosen: {}", ctx.describe());
+    let l = &ctx.limits;
+    println!(
+        "limits: max_buffer_size {} B, max_storage_buffer_binding_size {} B, max_compute_workgroups_per_dimension {}, \
+         max_texture_dimension_2d {}",
+        l.max_buffer_size, l.max_storage_buffer_binding_size, l.max_compute_workgroups_per_dimension, l.max_texture_dimension_2d
+    );
+    let (max_particles, _) = tidal::sim::setup::device_capacity(ctx.max_binding());
+    println!("timestamp queries: {}", if ctx.timestamps { "yes" } else { "no" });
+    println!("largest particle count: {}", max_particles.min(u32::MAX as u64));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Applies the render flags to the scene (flags win over the file and over --set).
+fn scene_for(args: &cli::RenderArgs) -> anyhow::Result<Scene> {
+    let mut scene = Scene::load(&args.scene, &args.set)?;
+    if let Some(f) = args.frames {
+        if f == 0 {
+            return Err(usage("--frames 0: at least one frame is needed".into()));
+        }
+        scene.output.frames = f;
+    }
+    if let Some(p) = &args.pass {
+        scene.render.pass = p.parse::<Pass>().map_err(|e: TidalError| e)?;
+    }
+    if let Some(o) = &args.out {
+        scene.output.dir = o.clone();
+    }
+    if let Some(s) = &args.size {
+        let (w, h) = cli::parse_size(s).map_err(usage)?;
+        scene.render.width = w;
+        scene.render.height = h;
+    }
+    if let Some(n) = args.particles {
+        if n == 0 {
+            return Err(usage("--particles 0: at least one particle is needed".into()));
+        }
+        scene.set_particle_target(n);
+    }
+    scene.validate()?;
+    Ok(scene)
+}
+
+fn render(args: cli::RenderArgs) -> anyhow::Result<ExitCode> {
+    let mode: ProgressMode = args.progress.parse()?;
+    let scene = scene_for(&args)?;
+    tidal::run::color_mode(scene.render.pass)?;
+    let mut job = RenderJob::new(scene);
+    job.no_frames = args.no_frames;
+    // Open the device before any terminal mode switch so driver messages cannot corrupt the TUI.
+    let ctx = GpuContext::new().context("opening the GPU")?;
+    let (ev_tx, ev_rx) = crossbeam_channel::unbounded::<Event>();
+    let (cmd_tx, cmd_rx) = crossbeam_channel::unbounded::<Ctl>();
+    let worker = std::thread::Builder::new()
+        .name("tidal-run".into())
+        .spawn(move || {
+            let tx = ev_tx.clone();
+            match tidal::run::run(&ctx, job, &ev_tx, &cmd_rx) {
+                Ok(summary) => {
+                    let _ = tx.send(Event::Finished(summary));
+                    Ok(())
+                }
+                Err(e) => {
+                    let msg = e.to_string();
+                    let _ = tx.send(Event::Failed(msg));
+                    Err(e)
+                }
+            }
+        })
+        .context("starting the worker thread")?;
+    let outcome = tidal::tui::watch(mode.resolve(), ev_rx, cmd_tx);
+    let result = worker.join().map_err(|_| anyhow::anyhow!("the worker thread panicked"))?;
+    match (outcome, result) {
+        (_, Err(e)) => Err(e.into()),
+        (WatchOutcome::Failed(msg), Ok(())) => Err(anyhow::anyhow!(msg)),
+        _ => Ok(ExitCode::SUCCESS),
+    }
+}

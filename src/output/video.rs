@@ -1,0 +1,605 @@
+//! Video output through the system `ffmpeg` (driven with the `ffmpeg-sidecar` crate, which is
+//! built without its downloader: ffmpeg is never fetched). Frames are piped as raw RGBA into
+//! ffmpeg's stdin; `.mp4` gets H.264 (libx264), `.webm` gets VP9 (libvpx-vp9), both yuv420p.
+//! The clip is written to `.NAME.partial.EXT` in the same folder and renamed on success.
+
+use std::collections::VecDeque;
+use std::ffi::{OsStr, OsString};
+use std::fs;
+use std::io::{self, BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+use std::process::{ExitStatus, Stdio};
+use std::thread::JoinHandle;
+
+use crossbeam_channel::{bounded, Sender};
+use ffmpeg_sidecar::child::FfmpegChild;
+use ffmpeg_sidecar::command::FfmpegCommand;
+
+use super::{FrameSink, Image};
+use crate::error::{Result, TidalError};
+
+/// Default constant-rate factor. x264's own default is 23; 20 keeps the smooth shading
+/// gradients of fluid renders free of visible banding and blocking at a moderate file size.
+/// On VP9's 0..=63 scale 20 is likewise a high-quality setting.
+pub const DEFAULT_CRF: u32 = 20;
+
+/// Video file extensions understood by `VideoWriter`.
+pub const ALLOWED_EXTENSIONS: &[&str] = &["mp4", "webm"];
+
+const NOT_FOUND_HINT: &str = "install it (Debian: apt-get install ffmpeg)";
+const LOG_LINES_KEPT: usize = 200;
+const LOG_LINES_REPORTED: usize = 12;
+
+/// Container and codec, chosen from the output file's extension.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VideoCodec {
+    /// `.mp4`: libx264, yuv420p, CRF 0..=51.
+    H264,
+    /// `.webm`: libvpx-vp9, yuv420p, constant quality (CRF 0..=63 with `-b:v 0`).
+    Vp9,
+}
+
+impl VideoCodec {
+    /// Picks the codec from `path`'s extension (case-insensitive).
+    pub fn from_path(path: &Path) -> Result<Self> {
+        let ext = path.extension().and_then(OsStr::to_str).map(str::to_ascii_lowercase);
+        match ext.as_deref() {
+            Some("mp4") => Ok(VideoCodec::H264),
+            Some("webm") => Ok(VideoCodec::Vp9),
+            _ => Err(TidalError::Usage(format!(
+                "video file {}: unsupported extension {}; allowed: .mp4 (H.264), .webm (VP9)",
+                path.display(),
+                ext.map(|e| format!("`.{e}`")).unwrap_or_else(|| "(none)".into())
+            ))),
+        }
+    }
+
+    /// The ffmpeg encoder name.
+    pub fn encoder(self) -> &'static str {
+        match self {
+            VideoCodec::H264 => "libx264",
+            VideoCodec::Vp9 => "libvpx-vp9",
+        }
+    }
+
+    /// Largest CRF value the encoder accepts.
+    pub fn max_crf(self) -> u32 {
+        match self {
+            VideoCodec::H264 => 51,
+            VideoCodec::Vp9 => 63,
+        }
+    }
+}
+
+/// Finds an executable `ffmpeg` in the directories of `path_env` (a PATH-style list; `None`
+/// reads the process's `PATH`).
+pub fn find_ffmpeg(path_env: Option<&OsStr>) -> Result<PathBuf> {
+    let env: Option<OsString> = path_env.map(OsStr::to_os_string).or_else(|| std::env::var_os("PATH"));
+    let name = if cfg!(windows) { "ffmpeg.exe" } else { "ffmpeg" };
+    if let Some(env) = env {
+        for dir in std::env::split_paths(&env) {
+            let candidate = dir.join(name);
+            if is_executable(&candidate) {
+                return Ok(candidate);
+            }
+        }
+    }
+    Err(TidalError::Other(format!("ffmpeg not found on PATH; {NOT_FOUND_HINT}")))
+}
+
+#[cfg(unix)]
+fn is_executable(p: &Path) -> bool {
+    use std::os::unix::fs::PermissionsExt;
+    fs::metadata(p).map(|m| m.is_file() && m.permissions().mode() & 0o111 != 0).unwrap_or(false)
+}
+
+#[cfg(not(unix))]
+fn is_executable(p: &Path) -> bool {
+    p.is_file()
+}
+
+fn not_found_at(program: &Path) -> TidalError {
+    TidalError::Other(format!("ffmpeg not found at {}; {NOT_FOUND_HINT}", program.display()))
+}
+
+fn check_size(width: u32, height: u32) -> Result<()> {
+    if width == 0 || height == 0 || width % 2 != 0 || height % 2 != 0 {
+        let even = |v: u32| if v < 2 { 2 } else { v & !1 };
+        return Err(TidalError::Usage(format!(
+            "video size {width}x{height} is not allowed: yuv420p (H.264/VP9) needs an even, non-zero width and \
+             height; use --size with even numbers, e.g. --size {}x{}",
+            even(width),
+            even(height)
+        )));
+    }
+    Ok(())
+}
+
+fn validate(path: &Path, fps: f32, crf: u32, width: u32, height: u32) -> Result<VideoCodec> {
+    let codec = VideoCodec::from_path(path)?;
+    check_size(width, height)?;
+    if !(fps.is_finite() && fps > 0.0 && fps <= 1000.0) {
+        return Err(TidalError::Usage(format!("video frame rate {fps} is not allowed: use 0 < fps <= 1000")));
+    }
+    if crf > codec.max_crf() {
+        return Err(TidalError::Usage(format!(
+            "video crf {crf} is not allowed for {}: use 0..={} (lower is better quality; default {DEFAULT_CRF})",
+            codec.encoder(),
+            codec.max_crf()
+        )));
+    }
+    Ok(codec)
+}
+
+fn out_folder(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+/// `out/clip.mp4` -> `out/.clip.mp4.partial.mp4` (same extension so ffmpeg picks the muxer).
+pub fn partial_path(path: &Path) -> PathBuf {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "video".into());
+    let ext = path.extension().map(|e| e.to_string_lossy().into_owned()).unwrap_or_default();
+    out_folder(path).join(format!(".{name}.partial.{ext}"))
+}
+
+/// Checks, before any simulation, that a video `path` of `width` x `height` can be written:
+/// known extension, even size, `ffmpeg` on PATH with the needed encoder, writable folder.
+pub fn preflight(path: &Path, width: u32, height: u32) -> Result<()> {
+    VideoCodec::from_path(path)?;
+    check_size(width, height)?;
+    let program = find_ffmpeg(None)?;
+    preflight_with(&program, path, width, height)
+}
+
+/// `preflight` with an explicit ffmpeg program (a path, or a bare name looked up by the OS).
+pub fn preflight_with(program: &Path, path: &Path, width: u32, height: u32) -> Result<()> {
+    let codec = VideoCodec::from_path(path)?;
+    check_size(width, height)?;
+    let output =
+        std::process::Command::new(program).args(["-hide_banner", "-encoders"]).stdin(Stdio::null()).output().map_err(
+            |e| match e.kind() {
+                io::ErrorKind::NotFound => not_found_at(program),
+                _ => TidalError::Ffmpeg(format!("cannot run {} -encoders: {e}", program.display())),
+            },
+        )?;
+    if !output.status.success() {
+        return Err(TidalError::Ffmpeg(format!(
+            "{} -encoders failed ({}): {}",
+            program.display(),
+            output.status,
+            String::from_utf8_lossy(&output.stderr).trim()
+        )));
+    }
+    let listing = String::from_utf8_lossy(&output.stdout);
+    let has_encoder = listing.lines().any(|l| l.split_whitespace().nth(1) == Some(codec.encoder()));
+    if !has_encoder {
+        return Err(TidalError::Ffmpeg(format!(
+            "{} has no {} encoder, which {} needs; install an ffmpeg build with it (Debian's ffmpeg package \
+             has libx264 and libvpx-vp9) or choose another extension ({})",
+            program.display(),
+            codec.encoder(),
+            path.display(),
+            ALLOWED_EXTENSIONS.iter().map(|e| format!(".{e}")).collect::<Vec<_>>().join(", ")
+        )));
+    }
+    let folder = out_folder(path);
+    fs::create_dir_all(&folder).map_err(|e| TidalError::io(&folder, e))?;
+    let probe = folder.join(format!(".tidal-write-test-{}", std::process::id()));
+    fs::OpenOptions::new().write(true).create_new(true).open(&probe).map_err(|e| TidalError::io(&folder, e))?;
+    fs::remove_file(&probe).map_err(|e| TidalError::io(&probe, e))?;
+    Ok(())
+}
+
+/// Reads ffmpeg's log until it closes, keeping the last `LOG_LINES_KEPT` lines.
+fn drain_log(stderr: impl io::Read) -> Vec<String> {
+    let mut lines = VecDeque::with_capacity(LOG_LINES_KEPT);
+    let mut reader = BufReader::new(stderr);
+    let mut buf = Vec::new();
+    loop {
+        buf.clear();
+        match reader.read_until(b'\n', &mut buf) {
+            Ok(0) | Err(_) => break,
+            Ok(_) => {
+                let line = String::from_utf8_lossy(&buf).trim_end().to_string();
+                if line.is_empty() {
+                    continue;
+                }
+                if lines.len() == LOG_LINES_KEPT {
+                    lines.pop_front();
+                }
+                lines.push_back(line);
+            }
+        }
+    }
+    lines.into()
+}
+
+/// The most telling last lines of the log: errors and warnings if there are any, else the tail.
+fn log_tail(lines: &[String]) -> String {
+    let flagged: Vec<&String> =
+        lines.iter().filter(|l| ["[error]", "[fatal]", "[panic]", "[warning]"].iter().any(|t| l.contains(t))).collect();
+    let chosen: Vec<&String> = if flagged.is_empty() { lines.iter().collect() } else { flagged };
+    let start = chosen.len().saturating_sub(LOG_LINES_REPORTED);
+    if chosen.is_empty() {
+        "(ffmpeg wrote no log)".into()
+    } else {
+        chosen[start..].iter().map(|l| format!("  {l}")).collect::<Vec<_>>().join("\n")
+    }
+}
+
+struct Running {
+    child: FfmpegChild,
+    tx: Option<Sender<Vec<u8>>>,
+    writer: Option<JoinHandle<io::Result<()>>>,
+    log: Option<JoinHandle<Vec<String>>>,
+}
+
+impl Running {
+    /// Closes stdin (after the queued frames), waits for ffmpeg, returns the writer's result,
+    /// the exit status and the log. With `kill`, ffmpeg is killed instead of left to finish.
+    fn close(mut self, kill: bool) -> (io::Result<()>, io::Result<ExitStatus>, Vec<String>) {
+        self.tx = None;
+        if kill {
+            let _ = self.child.kill();
+        }
+        let written = match self.writer.take().map(JoinHandle::join) {
+            Some(Ok(r)) => r,
+            Some(Err(_)) => Err(io::Error::other("ffmpeg stdin writer thread panicked")),
+            None => Ok(()),
+        };
+        let status = self.child.as_inner_mut().wait();
+        let log = self.log.take().and_then(|h| h.join().ok()).unwrap_or_default();
+        (written, status, log)
+    }
+}
+
+enum State {
+    Idle,
+    Running(Running),
+    Done,
+}
+
+/// Encodes rendered frames into one `.mp4` / `.webm` file through ffmpeg.
+pub struct VideoWriter {
+    program: PathBuf,
+    path: PathBuf,
+    partial: PathBuf,
+    codec: VideoCodec,
+    fps: f32,
+    crf: u32,
+    width: u32,
+    height: u32,
+    frames: u64,
+    state: State,
+    error: Option<String>,
+}
+
+impl VideoWriter {
+    /// A writer for `path` (`.mp4` or `.webm`) at `fps` frames/s, quality `crf`, `width` x
+    /// `height` pixels (even), using `ffmpeg` from PATH. ffmpeg starts at `init`.
+    pub fn new(path: PathBuf, fps: f32, crf: u32, width: u32, height: u32) -> Result<Self> {
+        validate(&path, fps, crf, width, height)?;
+        let program = find_ffmpeg(None)?;
+        Self::with_ffmpeg(program, path, fps, crf, width, height)
+    }
+
+    /// `new` with an explicit ffmpeg program.
+    pub fn with_ffmpeg(program: PathBuf, path: PathBuf, fps: f32, crf: u32, width: u32, height: u32) -> Result<Self> {
+        let codec = validate(&path, fps, crf, width, height)?;
+        Ok(VideoWriter {
+            program,
+            partial: partial_path(&path),
+            path,
+            codec,
+            fps,
+            crf,
+            width,
+            height,
+            frames: 0,
+            state: State::Idle,
+            error: None,
+        })
+    }
+
+    /// The final file name.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Frames handed to ffmpeg so far.
+    pub fn frames_written(&self) -> u64 {
+        self.frames
+    }
+
+    fn start(&mut self) -> Result<()> {
+        match self.state {
+            State::Idle => {}
+            State::Running(_) => return Ok(()),
+            State::Done => {
+                return Err(match &self.error {
+                    Some(m) => TidalError::Ffmpeg(m.clone()),
+                    None => TidalError::Other(format!("video {} is already finished", self.path.display())),
+                })
+            }
+        }
+        let folder = out_folder(&self.path);
+        fs::create_dir_all(&folder).map_err(|e| TidalError::io(&folder, e))?;
+        let mut cmd = FfmpegCommand::new_with_path(&self.program);
+        cmd.hide_banner()
+            .arg("-nostats")
+            .format("rawvideo")
+            .pix_fmt("rgba")
+            .size(self.width, self.height)
+            .rate(self.fps)
+            .input("-")
+            .codec_video(self.codec.encoder())
+            .pix_fmt("yuv420p")
+            .crf(self.crf);
+        match self.codec {
+            VideoCodec::H264 => cmd.args(["-preset", "medium", "-movflags", "+faststart"]),
+            VideoCodec::Vp9 => cmd.args(["-b:v", "0", "-row-mt", "1"]),
+        };
+        cmd.overwrite().output(self.partial.as_os_str());
+        let mut child = cmd.spawn().map_err(|e| match e.kind() {
+            io::ErrorKind::NotFound => not_found_at(&self.program),
+            _ => TidalError::Ffmpeg(format!("cannot start {}: {e}", self.program.display())),
+        })?;
+        drop(child.take_stdout());
+        let stdin = child.take_stdin();
+        let stderr = child.take_stderr();
+        let log =
+            stderr.and_then(|s| std::thread::Builder::new().name("ffmpeg-log".into()).spawn(move || drain_log(s)).ok());
+        let (tx, rx) = bounded::<Vec<u8>>(2);
+        let writer = std::thread::Builder::new().name("ffmpeg-stdin".into()).spawn(move || -> io::Result<()> {
+            let mut stdin = stdin.ok_or_else(|| io::Error::other("ffmpeg stdin is not piped"))?;
+            for frame in rx.iter() {
+                stdin.write_all(&frame)?;
+            }
+            stdin.flush()
+        });
+        let mut running = Running { child, tx: Some(tx), writer: None, log };
+        match writer {
+            Ok(h) => running.writer = Some(h),
+            Err(e) => {
+                let _ = running.close(true);
+                let _ = fs::remove_file(&self.partial);
+                return Err(TidalError::Other(format!("cannot start ffmpeg writer thread: {e}")));
+            }
+        }
+        self.state = State::Running(running);
+        Ok(())
+    }
+
+    /// Stops ffmpeg after a failure, removes the partial file and remembers the error.
+    fn fail(&mut self, what: String, kill: bool) -> TidalError {
+        let msg = match std::mem::replace(&mut self.state, State::Done) {
+            State::Running(r) => {
+                let (written, status, log) = r.close(kill);
+                self.failure_message(&what, written, status, &log)
+            }
+            _ => what,
+        };
+        let _ = fs::remove_file(&self.partial);
+        self.error = Some(msg.clone());
+        TidalError::Ffmpeg(msg)
+    }
+
+    fn failure_message(
+        &self,
+        what: &str,
+        written: io::Result<()>,
+        status: io::Result<ExitStatus>,
+        log: &[String],
+    ) -> String {
+        let status = match status {
+            Ok(s) => s.to_string(),
+            Err(e) => format!("unknown exit status ({e})"),
+        };
+        let pipe = match written {
+            Err(e) => format!("; writing frames failed: {e}"),
+            Ok(()) => String::new(),
+        };
+        format!("{what} ({} {status}{pipe}); last log lines:\n{}", self.program.display(), log_tail(log))
+    }
+
+    /// Kills ffmpeg and removes the partial file; no video is produced.
+    pub fn abort(&mut self) {
+        if let State::Running(r) = std::mem::replace(&mut self.state, State::Done) {
+            let _ = r.close(true);
+            let _ = fs::remove_file(&self.partial);
+        }
+    }
+}
+
+impl FrameSink for VideoWriter {
+    /// Starts ffmpeg writing the partial file next to the path given to `new` (`out_dir` is
+    /// not used: the video path is explicit).
+    fn init(&mut self, _out_dir: &Path) -> Result<()> {
+        self.start()
+    }
+
+    /// Queues one frame (must be `width` x `height`). Fails, instead of blocking, when ffmpeg
+    /// has exited.
+    fn write_frame(&mut self, frame: u32, image: &Image) -> Result<()> {
+        if image.width != self.width || image.height != self.height {
+            return Err(TidalError::Image {
+                path: self.path.clone(),
+                msg: format!(
+                    "frame {frame} is {}x{}, the video is {}x{}",
+                    image.width, image.height, self.width, self.height
+                ),
+            });
+        }
+        let expected = self.width as usize * self.height as usize * 4;
+        if image.rgba.len() != expected {
+            return Err(TidalError::Image {
+                path: self.path.clone(),
+                msg: format!("frame {frame} has {} bytes of RGBA data, expected {expected}", image.rgba.len()),
+            });
+        }
+        self.start()?;
+        let State::Running(r) = &mut self.state else {
+            return Err(TidalError::Other(format!("video {} is not running", self.path.display())));
+        };
+        let exited = matches!(r.child.as_inner_mut().try_wait(), Ok(Some(_)));
+        let sent = !exited && r.tx.as_ref().is_some_and(|tx| tx.send(image.rgba.clone()).is_ok());
+        if !sent {
+            return Err(self.fail(format!("ffmpeg stopped before frame {frame} of {}", self.path.display()), false));
+        }
+        self.frames += 1;
+        Ok(())
+    }
+
+    /// Closes ffmpeg's input, waits for it and renames the partial file to the final name (also
+    /// after an early stop: the clip is just shorter). Nothing is created if no frame was written.
+    fn finish(&mut self) -> Result<()> {
+        match std::mem::replace(&mut self.state, State::Done) {
+            State::Idle => Ok(()),
+            State::Done => match &self.error {
+                Some(m) => Err(TidalError::Ffmpeg(m.clone())),
+                None => Ok(()),
+            },
+            State::Running(r) => {
+                if self.frames == 0 {
+                    let _ = r.close(true);
+                    let _ = fs::remove_file(&self.partial);
+                    return Ok(());
+                }
+                let (written, status, log) = r.close(false);
+                let ok = written.is_ok() && status.as_ref().is_ok_and(ExitStatus::success);
+                if !ok {
+                    let what = format!("encoding {} failed", self.path.display());
+                    let msg = self.failure_message(&what, written, status, &log);
+                    let _ = fs::remove_file(&self.partial);
+                    self.error = Some(msg.clone());
+                    return Err(TidalError::Ffmpeg(msg));
+                }
+                fs::rename(&self.partial, &self.path).map_err(|e| {
+                    let _ = fs::remove_file(&self.partial);
+                    TidalError::io(&self.path, e)
+                })
+            }
+        }
+    }
+}
+
+impl std::fmt::Debug for VideoWriter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let state = match self.state {
+            State::Idle => "idle",
+            State::Running(_) => "running",
+            State::Done => "done",
+        };
+        f.debug_struct("VideoWriter")
+            .field("program", &self.program)
+            .field("path", &self.path)
+            .field("codec", &self.codec)
+            .field("fps", &self.fps)
+            .field("crf", &self.crf)
+            .field("size", &(self.width, self.height))
+            .field("frames", &self.frames)
+            .field("state", &state)
+            .finish()
+    }
+}
+
+impl Drop for VideoWriter {
+    fn drop(&mut self) {
+        self.abort();
+    }
+}
+
+/// Frame number of a `frame_<digits>.png` file name.
+fn frame_number(name: &str) -> Option<u64> {
+    let digits = name.strip_prefix("frame_")?.strip_suffix(".png")?;
+    if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    digits.parse().ok()
+}
+
+fn load_rgba(path: &Path) -> Result<Image> {
+    let img = image::open(path)
+        .map_err(|e| TidalError::Image { path: path.to_path_buf(), msg: format!("cannot read PNG frame: {e}") })?
+        .to_rgba8();
+    let (width, height) = img.dimensions();
+    Ok(Image { width, height, rgba: img.into_raw() })
+}
+
+/// `tidal encode FRAMES_DIR OUT`: encodes `frame_*.png` of `frames_dir`, in frame-number
+/// order, into `out` (`.mp4` / `.webm`) at `fps` frames/s and quality `crf`. The numbers must
+/// be consecutive and all frames the same size. Returns the number of frames encoded.
+pub fn encode_folder(frames_dir: &Path, out: &Path, fps: f32, crf: u32) -> Result<usize> {
+    VideoCodec::from_path(out)?;
+    let program = find_ffmpeg(None)?;
+    encode_folder_with(&program, frames_dir, out, fps, crf)
+}
+
+/// `encode_folder` with an explicit ffmpeg program.
+pub fn encode_folder_with(program: &Path, frames_dir: &Path, out: &Path, fps: f32, crf: u32) -> Result<usize> {
+    let entries = fs::read_dir(frames_dir).map_err(|e| TidalError::io(frames_dir, e))?;
+    let mut frames: Vec<(u64, PathBuf)> = Vec::new();
+    for entry in entries {
+        let entry = entry.map_err(|e| TidalError::io(frames_dir, e))?;
+        if let Some(n) = entry.file_name().to_str().and_then(frame_number) {
+            frames.push((n, entry.path()));
+        }
+    }
+    if frames.is_empty() {
+        return Err(TidalError::Usage(format!(
+            "{}: no frame_*.png files found (expected frame_00000.png, frame_00001.png, ...)",
+            frames_dir.display()
+        )));
+    }
+    frames.sort();
+    let first = frames[0].0;
+    let last = frames[frames.len() - 1].0;
+    for (i, (n, path)) in frames.iter().enumerate() {
+        let expected = first + i as u64;
+        if *n < expected {
+            return Err(TidalError::Usage(format!(
+                "{}: frame {n} appears twice ({} and another file with the same number)",
+                frames_dir.display(),
+                path.display()
+            )));
+        }
+        if *n > expected {
+            return Err(TidalError::Usage(format!(
+                "{}: frame {expected} is missing (found frames {first}..={last} in {} files); the sequence must \
+                 have no gaps",
+                frames_dir.display(),
+                frames.len()
+            )));
+        }
+    }
+    let first_image = load_rgba(&frames[0].1)?;
+    let (width, height) = (first_image.width, first_image.height);
+    preflight_with(program, out, width, height)?;
+    let mut writer = VideoWriter::with_ffmpeg(program.to_path_buf(), out.to_path_buf(), fps, crf, width, height)?;
+    writer.start()?;
+    let mut pending = Some(first_image);
+    for (n, path) in &frames {
+        let image = match pending.take() {
+            Some(img) => img,
+            None => load_rgba(path)?,
+        };
+        if image.width != width || image.height != height {
+            writer.abort();
+            return Err(TidalError::Image {
+                path: path.clone(),
+                msg: format!(
+                    "is {}x{} but {} is {width}x{height}; all frames must have the same size",
+                    image.width,
+                    image.height,
+                    frames[0].1.display()
+                ),
+            });
+        }
+        writer.write_frame(*n as u32, &image)?;
+    }
+    writer.finish()?;
+    Ok(frames.len())
+}

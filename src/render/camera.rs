@@ -1,0 +1,41 @@
+//! The pinhole camera: look-at view and right-handed perspective projection with depth 0..1.
+
+use glam::{Mat4, Vec3};
+
+#[derive(Clone, Copy, Debug)]
+pub struct Camera {
+    /// Eye and target positions, metres.
+    pub eye: Vec3,
+    pub target: Vec3,
+    pub up: Vec3,
+    /// Vertical field of view, degrees.
+    pub fov_deg: f32,
+    /// Near and far clip distances, metres.
+    pub near: f32,
+    pub far: f32,
+}
+
+impl Camera {
+    /// A camera whose clip planes enclose a scene of size `extent` around the target.
+    pub fn new(eye: [f32; 3], target: [f32; 3], up: [f32; 3], fov_deg: f32, extent: f32) -> Camera {
+        let eye = Vec3::from(eye);
+        let target = Vec3::from(target);
+        let dist = (eye - target).length().max(1e-3);
+        Camera {
+            eye,
+            target,
+            up: Vec3::from(up),
+            fov_deg,
+            near: (dist - 2.0 * extent).max(dist * 0.01),
+            far: dist + 4.0 * extent,
+        }
+    }
+
+    pub fn view(&self) -> Mat4 {
+        Mat4::look_at_rh(self.eye, self.target, self.up)
+    }
+
+    pub fn proj(&self, aspect: f32) -> Mat4 {
+        Mat4::perspective_rh(self.fov_deg.to_radians(), aspect, self.near, self.far)
+    }
+}

@@ -1,0 +1,257 @@
+//! The SPH simulation on the GPU. `Simulation::step` records one time step in the paper's
+//! order (Figure 1): cells, sort, ranges, density, normals, forces, integrate. The particle
+//! buffers stay on the GPU; the renderer binds them directly.
+
+pub mod buffers;
+pub mod cells;
+pub mod density;
+pub mod forces;
+pub mod integrate;
+pub mod normals;
+pub mod ranges;
+pub mod setup;
+pub mod sort;
+
+use crate::error::{Result, TidalError};
+use crate::gpu::timer::GpuTimer;
+use crate::gpu::types::{SimParams, WALL_TABLE_LEN};
+use crate::gpu::{readback, shader, GpuContext, Kernel};
+use buffers::Buffers;
+pub use setup::SimSetup;
+
+/// The stages of one step, in the order they run. Their names are used everywhere: shader
+/// files, CPU twins, timing rows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    Cells,
+    Sort,
+    Ranges,
+    Density,
+    Normals,
+    Forces,
+    Integrate,
+}
+
+impl Stage {
+    pub const ALL: [Stage; 7] =
+        [Stage::Cells, Stage::Sort, Stage::Ranges, Stage::Density, Stage::Normals, Stage::Forces, Stage::Integrate];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Cells => "cells",
+            Stage::Sort => "sort",
+            Stage::Ranges => "ranges",
+            Stage::Density => "density",
+            Stage::Normals => "normals",
+            Stage::Forces => "forces",
+            Stage::Integrate => "integrate",
+        }
+    }
+}
+
+/// Builds the `main` entry point of a stage's shader with the given bindings.
+pub(crate) fn stage_kernel(ctx: &GpuContext, stage: Stage, bindings: &[(u32, &wgpu::Buffer)]) -> Result<Kernel> {
+    let src = shader::find(stage.name())?;
+    let m = src.module(ctx)?;
+    Kernel::new(ctx, &m, &format!("tidal.{}", stage.name()), "main", src.workgroup_size, bindings)
+}
+
+/// Particle data read back from the GPU, in the buffers' current order.
+#[derive(Clone, Debug, Default)]
+pub struct GpuState {
+    pub pos: Vec<[f32; 4]>,
+    pub vel: Vec<[f32; 4]>,
+    pub ids: Vec<u32>,
+    /// (rho, p) and (n, class) of the same slots.
+    pub dens: Vec<[f32; 2]>,
+    pub normal: Vec<[f32; 4]>,
+}
+
+pub struct Simulation {
+    pub params: SimParams,
+    pub table: [[f32; 4]; WALL_TABLE_LEN],
+    pub buffers: Buffers,
+    /// Substeps taken so far.
+    pub steps: u64,
+    cells: Kernel,
+    sort: sort::Sort,
+    ranges: Kernel,
+    density: Kernel,
+    normals: Kernel,
+    forces: Kernel,
+    integrate: Kernel,
+    max_dim: u32,
+}
+
+impl Simulation {
+    /// Uploads the initial particles and runs the analysis stages once, so the first frame
+    /// already has densities, normals and surface classes.
+    pub fn new(ctx: &GpuContext, setup: &SimSetup) -> Result<Simulation> {
+        let n = setup.params.num_particles as usize;
+        if setup.pos.len() != n || setup.vel.len() != n {
+            return Err(TidalError::Other(format!(
+                "internal: {} positions and {} velocities for {n} particles",
+                setup.pos.len(),
+                setup.vel.len()
+            )));
+        }
+        let buffers = Buffers::new(ctx, &setup.params, &setup.table, shader::SCAN_WORKGROUP_SIZE);
+        let ids: Vec<u32> = (0..n as u32).collect();
+        ctx.queue.write_buffer(&buffers.pos, 0, bytemuck::cast_slice(&setup.pos));
+        ctx.queue.write_buffer(&buffers.vel, 0, bytemuck::cast_slice(&setup.vel));
+        ctx.queue.write_buffer(&buffers.ids, 0, bytemuck::cast_slice(&ids));
+        let b = &buffers;
+        let sim = Simulation {
+            params: setup.params,
+            table: setup.table,
+            cells: cells::build(ctx, b)?,
+            sort: sort::Sort::new(ctx, b)?,
+            ranges: ranges::build(ctx, b)?,
+            density: density::build(ctx, b)?,
+            normals: normals::build(ctx, b)?,
+            forces: forces::build(ctx, b)?,
+            integrate: integrate::build(ctx, b)?,
+            max_dim: ctx.limits.max_compute_workgroups_per_dimension,
+            steps: 0,
+            buffers,
+        };
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        sim.encode_analyse(&mut enc, None);
+        ctx.queue.submit([enc.finish()]);
+        ctx.wait()?;
+        Ok(sim)
+    }
+
+    pub fn num_particles(&self) -> u32 {
+        self.params.num_particles
+    }
+
+    /// Records one stage as its own compute pass (timed when `timer` is given).
+    pub fn encode_stage(&self, enc: &mut wgpu::CommandEncoder, stage: Stage, timer: Option<&mut GpuTimer>) {
+        let n = self.params.num_particles;
+        let cells = self.params.grid_dims[3];
+        if stage == Stage::Sort {
+            self.sort.encode_clears(enc, &self.buffers);
+        }
+        let timestamp_writes = timer.and_then(|t| t.compute_writes(stage.name()));
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some(stage.name()),
+            timestamp_writes,
+        });
+        match stage {
+            Stage::Cells => self.cells.dispatch(&mut pass, n, self.max_dim),
+            Stage::Sort => self.sort.encode(&mut pass, n, cells, self.max_dim),
+            Stage::Ranges => self.ranges.dispatch(&mut pass, cells, self.max_dim),
+            Stage::Density => self.density.dispatch(&mut pass, n, self.max_dim),
+            Stage::Normals => self.normals.dispatch(&mut pass, n, self.max_dim),
+            Stage::Forces => self.forces.dispatch(&mut pass, n, self.max_dim),
+            Stage::Integrate => self.integrate.dispatch(&mut pass, n, self.max_dim),
+        }
+    }
+
+    /// Records one full time step, stage by stage in the paper's order.
+    pub fn encode_step(&self, enc: &mut wgpu::CommandEncoder, mut timer: Option<&mut GpuTimer>) {
+        self.encode_stage(enc, Stage::Cells, timer.as_deref_mut());
+        self.encode_stage(enc, Stage::Sort, timer.as_deref_mut());
+        self.encode_stage(enc, Stage::Ranges, timer.as_deref_mut());
+        self.encode_stage(enc, Stage::Density, timer.as_deref_mut());
+        self.encode_stage(enc, Stage::Normals, timer.as_deref_mut());
+        self.encode_stage(enc, Stage::Forces, timer.as_deref_mut());
+        self.encode_stage(enc, Stage::Integrate, timer.as_deref_mut());
+    }
+
+    /// Records cells through normals on the current state and copies the sorted state back,
+    /// without advancing time: afterwards every buffer describes the same particle per slot.
+    pub fn encode_analyse(&self, enc: &mut wgpu::CommandEncoder, mut timer: Option<&mut GpuTimer>) {
+        for stage in [Stage::Cells, Stage::Sort, Stage::Ranges, Stage::Density, Stage::Normals] {
+            self.encode_stage(enc, stage, timer.as_deref_mut());
+        }
+        let b = &self.buffers;
+        let n = self.params.num_particles as u64;
+        enc.copy_buffer_to_buffer(&b.pos_s, 0, &b.pos, 0, n * 16);
+        enc.copy_buffer_to_buffer(&b.vel_s, 0, &b.vel, 0, n * 16);
+        enc.copy_buffer_to_buffer(&b.ids_s, 0, &b.ids, 0, n * 4);
+    }
+
+    /// Records `substeps` time steps into `enc`.
+    pub fn encode_steps(&mut self, enc: &mut wgpu::CommandEncoder, substeps: u32, mut timer: Option<&mut GpuTimer>) {
+        for _ in 0..substeps {
+            self.encode_step(enc, timer.as_deref_mut());
+        }
+        self.steps += substeps as u64;
+    }
+
+    /// Runs `substeps` time steps and waits for them.
+    pub fn advance(&mut self, ctx: &GpuContext, substeps: u32) -> Result<()> {
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        self.encode_steps(&mut enc, substeps, None);
+        ctx.queue.submit([enc.finish()]);
+        ctx.wait()
+    }
+
+    /// Reads the non-finite flags; an error names the stage that produced the value.
+    pub fn check_flags(&self, ctx: &GpuContext, frame: u32, first_step: u64) -> Result<()> {
+        let flags: Vec<u32> = readback::read_buffer(ctx, &self.buffers.flags, 1)?;
+        let f = flags.first().copied().unwrap_or(0);
+        if f == 0 {
+            return Ok(());
+        }
+        let stage = [(1, "density"), (2, "normals"), (4, "forces"), (8, "integrate")]
+            .iter()
+            .filter(|(bit, _)| f & bit != 0)
+            .map(|(_, s)| *s)
+            .collect::<Vec<_>>()
+            .join(", ");
+        Err(TidalError::NonFinite { stage, frame, first_step, last_step: self.steps.max(1) - 1 })
+    }
+
+    /// Reads the whole particle state back (tests, exports, health).
+    pub fn read_state(&self, ctx: &GpuContext) -> Result<GpuState> {
+        let n = self.params.num_particles as usize;
+        let b = &self.buffers;
+        Ok(GpuState {
+            pos: readback::read_buffer(ctx, &b.pos, n)?,
+            vel: readback::read_buffer(ctx, &b.vel, n)?,
+            ids: readback::read_buffer(ctx, &b.ids, n)?,
+            dens: readback::read_buffer(ctx, &b.dens, n)?,
+            normal: readback::read_buffer(ctx, &b.normal, n)?,
+        })
+    }
+
+    /// Replaces positions and velocities (current order) and resets ids to 0..n. For tests.
+    pub fn upload(&self, ctx: &GpuContext, pos: &[[f32; 4]], vel: &[[f32; 4]]) {
+        let ids: Vec<u32> = (0..pos.len() as u32).collect();
+        ctx.queue.write_buffer(&self.buffers.pos, 0, bytemuck::cast_slice(pos));
+        ctx.queue.write_buffer(&self.buffers.vel, 0, bytemuck::cast_slice(vel));
+        ctx.queue.write_buffer(&self.buffers.ids, 0, bytemuck::cast_slice(&ids));
+    }
+}
+
+impl GpuState {
+    /// Health numbers of this state (see `progress::Health`).
+    pub fn health(&self, params: &SimParams) -> crate::progress::Health {
+        let mut h = crate::progress::Health { dt: params.dt, ..Default::default() };
+        let mut sum = 0.0f64;
+        let mut cnt = 0u32;
+        for (i, v) in self.vel.iter().enumerate() {
+            let s = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            h.max_speed = h.max_speed.max(s);
+            let class = self.normal.get(i).map(|n| n[3]).unwrap_or(0.0);
+            if class > 1.5 {
+                h.spray += 1;
+                continue;
+            }
+            if class > 0.5 {
+                h.surface += 1;
+            }
+            let rho = self.dens.get(i).map(|d| d[0]).unwrap_or(params.rest_density);
+            let e = (rho - params.rest_density).abs() / params.rest_density;
+            h.density_err_max = h.density_err_max.max(e);
+            sum += e as f64;
+            cnt += 1;
+        }
+        h.density_err_mean = if cnt > 0 { (sum / cnt as f64) as f32 } else { 0.0 };
+        h.cfl = h.max_speed * params.dt / params.h;
+        h
+    }
+}

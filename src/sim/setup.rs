@@ -1,0 +1,119 @@
+//! Derives everything the simulation needs from a scene: smoothing radius, mass, grid, time
+//! step and substeps (docs/physics.md), and checks the sizes against the device's limits.
+
+use crate::cpu::kernel;
+use crate::error::{Result, TidalError};
+use crate::gpu::types::{SimParams, WALL_TABLE_LEN};
+use crate::scene::Scene;
+
+pub struct SimSetup {
+    pub params: SimParams,
+    pub table: [[f32; 4]; WALL_TABLE_LEN],
+    /// Initial positions (w = 1) and velocities (w = 0), m and m/s.
+    pub pos: Vec<[f32; 4]>,
+    pub vel: Vec<[f32; 4]>,
+    /// Substeps per frame; `params.dt * substeps` = 1 / fps.
+    pub substeps: u32,
+    /// Lattice spacing, m.
+    pub spacing: f32,
+}
+
+/// Grid dimensions for a domain and smoothing radius: ceil(extent / h), at least 1.
+pub fn grid_dims(min: [f32; 3], max: [f32; 3], h: f32) -> [u32; 4] {
+    let mut d = [1u32; 4];
+    for a in 0..3 {
+        d[a] = (((max[a] - min[a]) / h).ceil() as u32).max(1);
+    }
+    d[3] = d[0] * d[1] * d[2];
+    d
+}
+
+/// Substep length and count for one frame (docs/physics.md, "Time step").
+pub fn time_step(h: f32, speed_of_sound: f32, cfl: f32, viscosity: f32, dt_max: f32, fps: f32) -> (f32, u32) {
+    let mut dt = dt_max.min(cfl * h / speed_of_sound);
+    if viscosity > 0.0 {
+        dt = dt.min(0.125 * h * h / viscosity);
+    }
+    let frame = 1.0 / fps;
+    let substeps = ((frame / dt).ceil() as u32).max(1);
+    (frame / substeps as f32, substeps)
+}
+
+/// Largest particle count and cell count the device's buffer limits allow.
+pub fn device_capacity(max_binding: u64) -> (u64, u64) {
+    // The widest per-particle buffer is a vec4<f32> (16 bytes); the widest per-cell one is the
+    // ranges buffer, vec2<u32> (8 bytes).
+    (max_binding / 16, max_binding / 8)
+}
+
+impl SimSetup {
+    /// Builds the parameters and samples the particles; `max_binding` is the device's
+    /// largest storage buffer binding (bytes); a scene that does not fit is a scene error.
+    pub fn from_scene(scene: &Scene, max_binding: u64) -> Result<SimSetup> {
+        let spacing = scene.spacing();
+        let h = scene.smoothing_radius();
+        let dims = grid_dims(scene.domain.min, scene.domain.max, h);
+        let count = scene.particle_count() as u64;
+        let (max_particles, max_cells) = device_capacity(max_binding);
+        let field = if scene.simulation.particles.is_some() { "simulation.particles" } else { "simulation.spacing" };
+        if count > max_particles || count > u32::MAX as u64 {
+            return Err(TidalError::scene(
+                &scene.origin,
+                field,
+                format!(
+                    "{count} particles do not fit this device's storage buffer limit of {max_binding} bytes; \
+                     the maximum is {} particles",
+                    max_particles.min(u32::MAX as u64)
+                ),
+            ));
+        }
+        let cells = dims[0] as u64 * dims[1] as u64 * dims[2] as u64;
+        if cells > max_cells || cells > u32::MAX as u64 {
+            return Err(TidalError::scene(
+                &scene.origin,
+                field,
+                format!(
+                    "the grid needs {cells} cells of edge h = {h} m, more than this device's limit of {}; \
+                     use fewer particles or a smaller domain",
+                    max_cells.min(u32::MAX as u64)
+                ),
+            ));
+        }
+        let sim = &scene.simulation;
+        let mat = &scene.material;
+        let (dt, substeps) = time_step(h, sim.speed_of_sound, sim.cfl, mat.viscosity, sim.dt_max, scene.output.fps);
+        let kc = kernel::kernel_consts(h);
+        let mass = kernel::lattice_mass(mat.rest_density, spacing, h);
+        let sampled = scene.sample();
+        let n = sampled.pos.len() as u32;
+        let params = SimParams {
+            domain_min: [scene.domain.min[0], scene.domain.min[1], scene.domain.min[2], 0.0],
+            domain_max: [scene.domain.max[0], scene.domain.max[1], scene.domain.max[2], 0.0],
+            gravity: [sim.gravity[0], sim.gravity[1], sim.gravity[2], 0.0],
+            grid_dims: dims,
+            h,
+            mass,
+            rest_density: mat.rest_density,
+            stiffness: sim.speed_of_sound * sim.speed_of_sound,
+            viscosity: mat.viscosity,
+            surface_tension: mat.surface_tension,
+            dt,
+            num_particles: n,
+            surface_threshold: scene.render.surface_threshold,
+            restitution: sim.restitution,
+            poly6: kc.poly6,
+            spiky_grad: kc.spiky_grad,
+            visc_lap: kc.visc_lap,
+            walls: sim.walls as u32,
+            _pad: [0; 2],
+        };
+        Ok(SimSetup {
+            params,
+            table: kernel::wall_table(h),
+            pos: sampled.pos.iter().map(|p| [p[0], p[1], p[2], 1.0]).collect(),
+            vel: sampled.vel.iter().map(|v| [v[0], v[1], v[2], 0.0]).collect(),
+            substeps,
+            spacing,
+        })
+    }
+}

@@ -1,0 +1,140 @@
+//! The binary end to end, as a user runs it: render a tiny scene, list scenes, print adapters,
+//! and fail cleanly (exit code 2, file and field named) on every broken scene.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn tidal() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_tidal"))
+}
+
+fn pngs(dir: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "png"))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn render_tiny_scene_writes_frames() {
+    let out = tempfile::tempdir().unwrap();
+    let o = tidal()
+        .args(["render", "tiny", "--progress", "plain", "--size", "96x64", "--frames", "3", "--out"])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "render failed: {stderr}");
+    let files = pngs(&out.path().join("tiny/normals"));
+    let names: Vec<_> = files.iter().map(|p| p.file_name().unwrap().to_string_lossy().to_string()).collect();
+    assert_eq!(names, ["frame_00000.png", "frame_00001.png", "frame_00002.png"]);
+    for f in &files {
+        let img = image::open(f).unwrap().to_rgba8();
+        assert_eq!(img.dimensions(), (96, 64));
+        let first = img.get_pixel(0, 0);
+        let distinct = img.pixels().filter(|p| *p != first).count();
+        assert!(distinct > 100, "{}: the particles are visible ({distinct} pixels differ from the background)", f.display());
+    }
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(!stdout.contains('\u{1b}') && !stderr.contains('\u{1b}'), "plain mode prints no escape codes");
+    assert!(stdout.contains("3/3") || stdout.contains("wrote 3"), "summary line: {stdout}");
+    assert!(!std::fs::read_dir(out.path().join("tiny/normals")).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().ends_with(".tmp")));
+}
+
+#[test]
+fn surface_pass_and_determinism() {
+    let a = tempfile::tempdir().unwrap();
+    let b = tempfile::tempdir().unwrap();
+    for d in [&a, &b] {
+        let o = tidal()
+            .args(["render", "tiny", "--progress", "none", "--pass", "surface", "--frames", "3", "--out"])
+            .arg(d.path())
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let fa = pngs(&a.path().join("tiny/surface"));
+    let fb = pngs(&b.path().join("tiny/surface"));
+    assert_eq!(fa.len(), 3);
+    for (x, y) in fa.iter().zip(&fb) {
+        assert_eq!(std::fs::read(x).unwrap(), std::fs::read(y).unwrap(), "{} differs between two runs", x.display());
+    }
+}
+
+#[test]
+fn scenes_and_info() {
+    let o = tidal().arg("scenes").output().unwrap();
+    assert!(o.status.success());
+    let s = String::from_utf8_lossy(&o.stdout);
+    for name in ["cube_drop", "dam_break", "tiny"] {
+        assert!(s.contains(name), "{s}");
+    }
+    assert!(s.contains("65536"), "cube_drop has the paper's 65,536 particles: {s}");
+    let o = tidal().arg("info").output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("chosen:"));
+}
+
+#[test]
+fn unknown_adapter_name_lists_adapters() {
+    let o = tidal().arg("info").env("WGPU_ADAPTER_NAME", "no-such-gpu-xyz").output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("no-such-gpu-xyz") && e.contains("available adapters"), "{e}");
+    assert!(!e.contains("panicked"), "{e}");
+}
+
+#[test]
+fn bad_scenes_exit_2_naming_file_and_field() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/bad_scenes");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        let o = tidal().args(["render", "--progress", "none"]).arg(&path).output().unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{}: {e}", path.display());
+        assert!(e.contains(&*path.to_string_lossy()), "{}: message names the file: {e}", path.display());
+        assert!(e.contains("field"), "{}: message names the field: {e}", path.display());
+        assert!(!e.contains("panicked"), "{e}");
+        n += 1;
+    }
+    assert!(n >= 10);
+}
+
+#[test]
+fn too_many_particles_for_the_device() {
+    // Under the scene format's own cap (200 M), over lavapipe's storage-binding limit
+    // (128 MiB: 8.4 M particles of 16 bytes), which is what CI runs on.
+    let o = tidal()
+        .args(["render", "tiny", "--progress", "none", "--particles", "199000000"])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    if o.status.code() == Some(0) {
+        panic!("199 M particles should not fit: {e}");
+    }
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("simulation.particles") && e.contains("maximum"), "{e}");
+}
+
+#[test]
+fn bad_flags_exit_2() {
+    for args in [
+        vec!["render", "tiny", "--size", "12x"],
+        vec!["render", "tiny", "--pass", "glow"],
+        vec!["render", "tiny", "--set", "render.nope=1"],
+        vec!["render", "no_such_scene"],
+        vec!["render", "tiny", "--progress", "fancy"],
+    ] {
+        let o = tidal().args(&args).output().unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+        assert!(!e.contains("panicked"), "{e}");
+    }
+}

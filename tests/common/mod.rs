@@ -1,0 +1,154 @@
+//! Shared helpers for the GPU tests: a context on whatever adapter is present (lavapipe in CI),
+//! seeded random particles and parameters built the way `SimSetup` builds them.
+#![allow(dead_code)]
+
+use tidal::cpu::kernel;
+use tidal::gpu::types::{SimParams, WALL_TABLE_LEN};
+use tidal::gpu::GpuContext;
+use tidal::sim::setup::{grid_dims, time_step};
+use tidal::sim::SimSetup;
+
+pub fn ctx() -> GpuContext {
+    GpuContext::new().expect("a GPU adapter (on CI: mesa-vulkan-drivers / lavapipe)")
+}
+
+/// splitmix64: a tiny deterministic generator for test inputs.
+pub struct Rng(pub u64);
+
+impl Rng {
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [0, 1).
+    pub fn f32(&mut self) -> f32 {
+        (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
+    }
+    pub fn range(&mut self, a: f32, b: f32) -> f32 {
+        a + (b - a) * self.f32()
+    }
+}
+
+pub struct Config {
+    pub min: [f32; 3],
+    pub max: [f32; 3],
+    pub spacing: f32,
+    pub smoothing_ratio: f32,
+    pub speed_of_sound: f32,
+    pub viscosity: f32,
+    pub surface_tension: f32,
+    pub gravity: [f32; 3],
+    pub walls: bool,
+    pub fps: f32,
+    pub threshold: f32,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            min: [0.0; 3],
+            max: [1.0; 3],
+            spacing: 0.05,
+            smoothing_ratio: 2.0,
+            speed_of_sound: 20.0,
+            viscosity: 0.002,
+            surface_tension: 2.0,
+            gravity: [0.0, -9.81, 0.0],
+            walls: true,
+            fps: 30.0,
+            threshold: 0.35,
+        }
+    }
+}
+
+pub fn params(c: &Config, n: usize) -> (SimParams, [[f32; 4]; WALL_TABLE_LEN], u32) {
+    let h = c.smoothing_ratio * c.spacing;
+    let kc = kernel::kernel_consts(h);
+    let (dt, substeps) = time_step(h, c.speed_of_sound, 0.4, c.viscosity, 0.002, c.fps);
+    let p = SimParams {
+        domain_min: [c.min[0], c.min[1], c.min[2], 0.0],
+        domain_max: [c.max[0], c.max[1], c.max[2], 0.0],
+        gravity: [c.gravity[0], c.gravity[1], c.gravity[2], 0.0],
+        grid_dims: grid_dims(c.min, c.max, h),
+        h,
+        mass: kernel::lattice_mass(1000.0, c.spacing, h),
+        rest_density: 1000.0,
+        stiffness: c.speed_of_sound * c.speed_of_sound,
+        viscosity: c.viscosity,
+        surface_tension: c.surface_tension,
+        dt,
+        num_particles: n as u32,
+        surface_threshold: c.threshold,
+        restitution: 0.0,
+        poly6: kc.poly6,
+        spiky_grad: kc.spiky_grad,
+        visc_lap: kc.visc_lap,
+        walls: c.walls as u32,
+        _pad: [0; 2],
+    };
+    (p, kernel::wall_table(h), substeps)
+}
+
+pub fn setup(c: &Config, pos: Vec<[f32; 4]>, vel: Vec<[f32; 4]>) -> SimSetup {
+    let (params, table, substeps) = params(c, pos.len());
+    SimSetup { params, table, pos, vel, substeps, spacing: c.spacing }
+}
+
+/// A lattice block of particles at `spacing`, cell centres from `lo` to `hi`.
+pub fn lattice(lo: [f32; 3], hi: [f32; 3], s: f32) -> Vec<[f32; 4]> {
+    let n: Vec<usize> = (0..3).map(|a| (((hi[a] - lo[a]) / s) + 1e-4).floor() as usize).collect();
+    let mut out = Vec::new();
+    for y in 0..n[1] {
+        for z in 0..n[2] {
+            for x in 0..n[0] {
+                out.push([
+                    lo[0] + (x as f32 + 0.5) * s,
+                    lo[1] + (y as f32 + 0.5) * s,
+                    lo[2] + (z as f32 + 0.5) * s,
+                    1.0,
+                ]);
+            }
+        }
+    }
+    out
+}
+
+/// Random particles in the domain; every 50th is put exactly on a wall or corner.
+pub fn random_particles(c: &Config, n: usize, seed: u64) -> (Vec<[f32; 4]>, Vec<[f32; 4]>) {
+    let mut rng = Rng(seed);
+    let mut pos = Vec::with_capacity(n);
+    let mut vel = Vec::with_capacity(n);
+    for i in 0..n {
+        let mut p = [0.0f32; 4];
+        for a in 0..3 {
+            p[a] = rng.range(c.min[a], c.max[a]);
+        }
+        p[3] = 1.0;
+        if i % 50 == 0 {
+            for a in 0..3 {
+                if rng.f32() < 0.5 {
+                    p[a] = if rng.f32() < 0.5 { c.min[a] } else { c.max[a] };
+                }
+            }
+        }
+        pos.push(p);
+        vel.push([rng.range(-0.5, 0.5), rng.range(-0.5, 0.5), rng.range(-0.5, 0.5), 0.0]);
+    }
+    (pos, vel)
+}
+
+/// max |a - b| over all components, and max |b|.
+pub fn max_diff4(a: &[[f32; 4]], b: &[[f32; 4]], comps: usize) -> (f32, f32) {
+    let mut d = 0.0f32;
+    let mut m = 0.0f32;
+    for (x, y) in a.iter().zip(b) {
+        for k in 0..comps {
+            d = d.max((x[k] - y[k]).abs());
+            m = m.max(y[k].abs());
+        }
+    }
+    (d, m)
+}

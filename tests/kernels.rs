@@ -1,0 +1,286 @@
+//! Property tests of the SPH kernels, the lattice mass and the wall-boundary table
+//! (docs/physics.md "Kernels", "Particle mass", "Walls").
+
+use tidal::cpu::kernel::{
+    kernel_consts, lattice_mass, poly6, spiky_grad_mag, visc_lap, wall_a_exact, wall_b_exact,
+    wall_d_exact, wall_sample, wall_table,
+};
+use tidal::cpu::CpuSim;
+use tidal::gpu::types::{SimParams, WALL_TABLE_LEN};
+
+/// SimParams for a box domain sampled at `spacing` with `h = ratio * spacing` (water-like values).
+fn box_params(min: [f32; 3], max: [f32; 3], spacing: f32, ratio: f32, walls: bool) -> SimParams {
+    let h = ratio * spacing;
+    let mut dims = [0u32; 4];
+    for a in 0..3 {
+        dims[a] = (((max[a] - min[a]) / h).ceil() as u32).max(1);
+    }
+    dims[3] = dims[0] * dims[1] * dims[2];
+    let k = kernel_consts(h);
+    let (rho0, c, nu, cfl, dt_max, fps) = (1000.0f32, 20.0f32, 1.0e-3f32, 0.4f32, 1.0e-3f32, 60.0f32);
+    let dt = dt_max.min(cfl * h / c).min(0.125 * h * h / nu);
+    let substeps = ((1.0 / fps) / dt).ceil();
+    SimParams {
+        domain_min: [min[0], min[1], min[2], 0.0],
+        domain_max: [max[0], max[1], max[2], 0.0],
+        gravity: [0.0, -9.81, 0.0, 0.0],
+        grid_dims: dims,
+        h,
+        mass: lattice_mass(rho0, spacing, h),
+        rest_density: rho0,
+        stiffness: c * c,
+        viscosity: nu,
+        surface_tension: 0.0,
+        dt: 1.0 / (fps * substeps),
+        num_particles: 0,
+        surface_threshold: 0.35,
+        restitution: 0.5,
+        poly6: k.poly6,
+        spiky_grad: k.spiky_grad,
+        visc_lap: k.visc_lap,
+        walls: u32::from(walls),
+        _pad: [0; 2],
+    }
+}
+
+/// Params whose only use is evaluating kernels of radius h.
+fn kernel_params(h: f32) -> SimParams {
+    box_params([0.0; 3], [4.0 * h; 3], 0.5 * h, 2.0, false)
+}
+
+/// Composite Simpson rule of f over [a, b] with n (even) intervals.
+fn simpson(a: f64, b: f64, n: usize, f: impl Fn(f64) -> f64) -> f64 {
+    let dx = (b - a) / n as f64;
+    let mut s = f(a) + f(b);
+    for i in 1..n {
+        s += f(a + i as f64 * dx) * if i % 2 == 1 { 4.0 } else { 2.0 };
+    }
+    s * dx / 3.0
+}
+
+/// Lattice block `nx * ny * nz` at `origin + spacing * (i, j, k)`, x fastest.
+fn lattice(origin: [f32; 3], n: [usize; 3], s: f32) -> Vec<[f32; 4]> {
+    let mut v = Vec::new();
+    for k in 0..n[2] {
+        for j in 0..n[1] {
+            for i in 0..n[0] {
+                v.push([
+                    origin[0] + s * i as f32,
+                    origin[1] + s * j as f32,
+                    origin[2] + s * k as f32,
+                    0.0,
+                ]);
+            }
+        }
+    }
+    v
+}
+
+/// Density of the particle with id `want` after `analyse`.
+fn density_of(p: SimParams, pos: Vec<[f32; 4]>, want: u32) -> f32 {
+    let n = pos.len();
+    let mut sim = CpuSim::new(p, pos, vec![[0.0; 4]; n]);
+    sim.analyse();
+    assert_eq!(sim.flags, 0);
+    let k = sim.id.iter().position(|&i| i == want).expect("id present after analyse");
+    sim.dens[k][0]
+}
+
+#[test]
+fn poly6_integrates_to_one() {
+    for h in [0.05f32, 1.3] {
+        let p = kernel_params(h);
+        let hd = f64::from(h);
+        // Radial integral of 4 pi r^2 W(r), W evaluated in f32: error from f32 rounding only.
+        let radial = simpson(0.0, hd, 4000, |r| {
+            4.0 * std::f64::consts::PI * r * r * f64::from(poly6(&p, (r * r) as f32))
+        });
+        assert!((radial - 1.0).abs() < 1e-4, "h={h}: radial integral {radial}");
+        // Lattice sum at spacing h/10: sum W s^3 (a midpoint-like 3D rule).
+        let s = hd / 10.0;
+        let mut sum = 0.0f64;
+        for k in -10i32..=10 {
+            for j in -10i32..=10 {
+                for i in -10i32..=10 {
+                    let r2 = s * s * f64::from(i * i + j * j + k * k);
+                    sum += f64::from(poly6(&p, r2 as f32)) * s * s * s;
+                }
+            }
+        }
+        assert!((sum - 1.0).abs() < 1e-3, "h={h}: lattice sum {sum}");
+    }
+}
+
+#[test]
+fn spiky_gradient_sums_to_zero_on_a_lattice() {
+    let s = 0.025f32;
+    let p = kernel_params(2.0 * s);
+    // An interior lattice particle away from the origin, so r_ij carries f32 rounding.
+    let xi = [0.3137f32, 0.5512, 0.9071];
+    let (mut sum, mut mag_sum) = ([0.0f64; 3], 0.0f64);
+    for k in -3i32..=3 {
+        for j in -3i32..=3 {
+            for i in -3i32..=3 {
+                let xj = [xi[0] + s * i as f32, xi[1] + s * j as f32, xi[2] + s * k as f32];
+                let rij = [xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]];
+                let r = (rij[0] * rij[0] + rij[1] * rij[1] + rij[2] * rij[2]).sqrt();
+                let g = spiky_grad_mag(&p, r);
+                if g == 0.0 {
+                    continue;
+                }
+                for a in 0..3 {
+                    sum[a] += f64::from(-g * rij[a] / r);
+                }
+                mag_sum += f64::from(g);
+            }
+        }
+    }
+    let len = (sum[0] * sum[0] + sum[1] * sum[1] + sum[2] * sum[2]).sqrt();
+    assert!(mag_sum > 0.0);
+    assert!(len < 1e-6 * mag_sum, "|sum| = {len}, sum of magnitudes = {mag_sum}");
+}
+
+#[test]
+fn viscosity_laplacian_positive_inside_h() {
+    for h in [0.05f32, 1.3] {
+        let p = kernel_params(h);
+        for i in 0..1000 {
+            let r = h * i as f32 / 1000.0;
+            assert!(visc_lap(&p, r) > 0.0, "h={h} r={r}");
+        }
+    }
+}
+
+#[test]
+fn kernels_vanish_at_and_beyond_h() {
+    for h in [0.05f32, 0.0371, 1.3] {
+        let p = kernel_params(h);
+        for r in [h, h * 1.0001, 1.5 * h, 2.0 * h, 100.0 * h] {
+            assert_eq!(poly6(&p, r * r), 0.0, "poly6 h={h} r={r}");
+            assert_eq!(spiky_grad_mag(&p, r), 0.0, "spiky h={h} r={r}");
+            assert_eq!(visc_lap(&p, r), 0.0, "visc h={h} r={r}");
+        }
+        assert_eq!(poly6(&p, p.h * p.h), 0.0);
+        assert!(poly6(&p, 0.0) > 0.0 && spiky_grad_mag(&p, 0.5 * h) > 0.0);
+    }
+}
+
+#[test]
+fn lattice_mass_gives_rest_density_inside_a_lattice() {
+    for (s, ratio) in [(0.02f32, 2.0f32), (0.013, 1.6), (0.05, 2.5)] {
+        let n = 11usize;
+        let origin = [0.5f32, 0.5, 0.5];
+        let p = box_params([0.0; 3], [1.0 + 12.0 * s; 3], s, ratio, false);
+        let centre = (5 + n * (5 + n * 5)) as u32;
+        let rho = density_of(p, lattice(origin, [n; 3], s), centre);
+        let rel = (rho - p.rest_density).abs() / p.rest_density;
+        assert!(rel < 1e-5, "s={s} ratio={ratio}: rho={rho}");
+    }
+}
+
+#[test]
+fn wall_table_shape() {
+    let h = 0.04f32;
+    let t = wall_table(h);
+    assert!((t[0][0] - 0.5).abs() < 1e-4, "D(0) = {}", t[0][0]);
+    assert!((t[0][1] - 1.5 / h).abs() < 1e-5 * (1.5 / h), "A(0) = {}", t[0][1]);
+    assert!((t[0][2] - 2.25).abs() < 1e-5, "B(0) = {}", t[0][2]);
+    assert_eq!(t[WALL_TABLE_LEN - 1], [0.0; 4]);
+    for i in 0..WALL_TABLE_LEN - 1 {
+        for c in 0..3 {
+            assert!(t[i][c] > t[i + 1][c], "column {c} not decreasing at {i}: {:?} {:?}", t[i], t[i + 1]);
+        }
+        assert_eq!(t[i][3], 0.0);
+    }
+}
+
+#[test]
+fn wall_closed_forms_match_quadrature() {
+    use std::f64::consts::PI;
+    let h = 0.04f64;
+    let c = 315.0 / (64.0 * PI * h.powi(9));
+    let w = |r2: f64| if r2 < h * h { c * (h * h - r2).powi(3) } else { 0.0 };
+    for u in [0.0, 0.1, 0.25, 0.5, 0.8, 0.97] {
+        let d = u * h;
+        // D: the half-space integral in cylindrical coordinates, both integrals numerical.
+        let dn = simpson(d, h, 400, |z| {
+            let rho_max = (h * h - z * z).max(0.0).sqrt();
+            simpson(0.0, rho_max, 400, |q| w(z * z + q * q) * 2.0 * PI * q)
+        });
+        assert!((dn - wall_d_exact(u)).abs() < 1e-8, "D({u}): {dn} vs {}", wall_d_exact(u));
+        // A: spiky kernel over the plane at distance d.
+        let ws = |r: f64| if r < h { 15.0 / (PI * h.powi(6)) * (h - r).powi(3) } else { 0.0 };
+        let an = simpson(0.0, (h * h - d * d).sqrt(), 4000, |q| ws((d * d + q * q).sqrt()) * 2.0 * PI * q);
+        let ae = wall_a_exact(u, h);
+        assert!((an - ae).abs() < 1e-8 * ae.max(1.0), "A({u}): {an} vs {ae}");
+        // B: outer Simpson (4000 intervals) with the inner integral in closed form.
+        let prim = |s: f64| -h.powi(6) / s - 3.0 * h.powi(4) * s + h * h * s.powi(3) - s.powi(5) / 5.0;
+        let bn = h * h * c * 2.0 * PI * simpson(d, h, 4000, |z| {
+            if z == 0.0 {
+                h.powi(6)
+            } else {
+                z * (prim(h) - prim(z))
+            }
+        });
+        assert!((bn - wall_b_exact(u)).abs() < 1e-9, "B({u}): {bn} vs {}", wall_b_exact(u));
+    }
+}
+
+#[test]
+fn wall_sample_interpolates() {
+    let h = 0.04f32;
+    let t = wall_table(h);
+    for i in [0usize, 1, 17, 62] {
+        let d = h * i as f32 / 63.0;
+        let s = wall_sample(&t, d, h);
+        for c in 0..3 {
+            assert!((s[c] - t[i][c]).abs() <= 1e-6 * t[i][c].abs().max(1.0), "node {i} col {c}");
+        }
+    }
+    let d = h * 10.5 / 63.0;
+    let s = wall_sample(&t, d, h);
+    for c in 0..3 {
+        let mid = 0.5 * (t[10][c] + t[11][c]);
+        assert!((s[c] - mid).abs() <= 1e-5 * mid, "midpoint col {c}: {} vs {mid}", s[c]);
+    }
+    assert_eq!(wall_sample(&t, h, h), [0.0; 3]);
+    assert_eq!(wall_sample(&t, 2.0 * h, h), [0.0; 3]);
+    assert_eq!(wall_sample(&t, f32::NAN, h), [0.0; 3]);
+    assert_eq!(wall_sample(&t, -0.01, h), [t[0][0], t[0][1], t[0][2]]);
+    let near_h = wall_sample(&t, h * 0.99999, h);
+    assert!(near_h.iter().all(|v| *v >= 0.0 && *v < 1e-3 * t[0][1]));
+}
+
+/// Density of the centre column's particles in layer `j` of a 15 x 6 x 15 lattice whose first
+/// layer sits `offset * s` above the floor, with and without the wall term.
+fn floor_density(offset: f32, layer: usize, walls: bool) -> f32 {
+    let s = 0.02f32;
+    let n = [15usize, 6, 15];
+    // Side walls and ceiling are more than h away from every particle.
+    let p = box_params([0.0, 0.0, 0.0], [0.5, 0.5, 0.5], s, 2.0, walls);
+    let pos = lattice([0.1, offset * s, 0.1], n, s);
+    let want = (7 + n[0] * (layer + n[1] * 7)) as u32;
+    density_of(p, pos, want)
+}
+
+#[test]
+fn wall_model_replaces_the_missing_lattice() {
+    // Measured (s = 0.02, h = 2 s, first lattice layer at offset * s above the floor):
+    //   offset  layer 0 walls on / off   layer 1 walls on / off
+    //   0.5     1025.8 / 809.1           1002.5 / 1000.0
+    //   0.556   ~1000  / 809.1           (D(0.278) = 0.1909 = the missing layer's share)
+    //   0.75     924.0 / 809.1           1000.1 / 1000.0
+    // Without walls layer 0 lacks the one lattice layer within h below it (19 % of rho0). With
+    // the first layer at s/2 the continuum overshoots by 2.6 %: the one-layer midpoint rule
+    // behind the lattice is coarse at h = 2 s. The offset 0.556 s matches it exactly.
+    let on0 = floor_density(0.5, 0, true);
+    let off0 = floor_density(0.5, 0, false);
+    let on1 = floor_density(0.5, 1, true);
+    println!("first layer at s/2: layer 0 walls on {on0} off {off0}; layer 1 walls on {on1}");
+    assert!((on0 - 1000.0).abs() < 30.0, "layer 0 at s/2 with walls: rho = {on0}");
+    assert!((on1 - 1000.0).abs() < 5.0, "layer 1 at 3s/2 with walls: rho = {on1}");
+    assert!(off0 < 850.0, "layer 0 without walls: rho = {off0}");
+    let best = floor_density(0.556, 0, true);
+    println!("first layer at 0.556 s: layer 0 walls on {best}");
+    assert!((best - 1000.0).abs() < 2.0, "layer 0 at 0.556 s with walls: rho = {best}");
+}

@@ -34,7 +34,7 @@ fn quiet_mesa_probe() {
     if std::env::var_os("XDG_RUNTIME_DIR").is_some() {
         return;
     }
-    let dir = std::env::temp_dir().join(format!("tidal-runtime-{}", std::process::id()));
+    let dir = std::env::temp_dir().join("tidal-runtime");
     if std::fs::create_dir_all(&dir).is_ok() {
         #[cfg(unix)]
         {

@@ -187,10 +187,38 @@ fn wall_table_shape() {
     assert!((t[0][2] - 2.25).abs() < 1e-5, "B(0) = {}", t[0][2]);
     assert_eq!(t[WALL_TABLE_LEN - 1], [0.0; 4]);
     for i in 0..WALL_TABLE_LEN - 1 {
-        for c in 0..3 {
+        for c in 0..4 {
             assert!(t[i][c] > t[i + 1][c], "column {c} not decreasing at {i}: {:?} {:?}", t[i], t[i + 1]);
         }
-        assert_eq!(t[i][3], 0.0);
+    }
+    assert!((t[0][3] - 7.5 / (h * h)).abs() < 1e-5 * 7.5 / (h * h), "L(0) = {}", t[0][3]);
+}
+
+/// L(d), the viscosity Laplacian over the half-space beyond a wall, against a direct 3D
+/// midpoint quadrature of 45/(pi h^6)(h - r) over that half-space (1e-3 relative).
+#[test]
+fn wall_viscosity_column_matches_quadrature() {
+    use std::f64::consts::PI;
+    let h = 0.05f64;
+    let c = 45.0 / (PI * h.powi(6));
+    for &u in &[0.0f64, 0.3, 0.7] {
+        let d = u * h;
+        let n = 400;
+        let mut sum = 0.0;
+        // Cylindrical coordinates: z beyond the wall from d to h, radius rho up to sqrt(h^2 - z^2).
+        for iz in 0..n {
+            let z = d + (h - d) * (iz as f64 + 0.5) / n as f64;
+            let rmax = (h * h - z * z).max(0.0).sqrt();
+            for ir in 0..n {
+                let rho = rmax * (ir as f64 + 0.5) / n as f64;
+                let r = (rho * rho + z * z).sqrt();
+                if r < h {
+                    sum += c * (h - r) * 2.0 * PI * rho * (rmax / n as f64) * ((h - d) / n as f64);
+                }
+            }
+        }
+        let exact = tidal::cpu::kernel::wall_l_exact(u, h);
+        assert!((sum - exact).abs() < 1e-3 * exact, "L({u}): quadrature {sum}, closed form {exact}");
     }
 }
 
@@ -243,10 +271,10 @@ fn wall_sample_interpolates() {
         let mid = 0.5 * (t[10][c] + t[11][c]);
         assert!((s[c] - mid).abs() <= 1e-5 * mid, "midpoint col {c}: {} vs {mid}", s[c]);
     }
-    assert_eq!(wall_sample(&t, h, h), [0.0; 3]);
-    assert_eq!(wall_sample(&t, 2.0 * h, h), [0.0; 3]);
-    assert_eq!(wall_sample(&t, f32::NAN, h), [0.0; 3]);
-    assert_eq!(wall_sample(&t, -0.01, h), [t[0][0], t[0][1], t[0][2]]);
+    assert_eq!(wall_sample(&t, h, h), [0.0; 4]);
+    assert_eq!(wall_sample(&t, 2.0 * h, h), [0.0; 4]);
+    assert_eq!(wall_sample(&t, f32::NAN, h), [0.0; 4]);
+    assert_eq!(wall_sample(&t, -0.01, h), t[0]);
     let near_h = wall_sample(&t, h * 0.99999, h);
     assert!(near_h.iter().all(|v| *v >= 0.0 && *v < 1e-3 * t[0][1]));
 }

@@ -25,34 +25,46 @@ fn visc_lap(r: f32) -> f32 {
     return params.visc_lap * (params.h - r);
 }
 
-// (D, A, B) of the wall at distance d, linearly interpolated from the 64-entry table.
-fn wall_sample(d_in: f32) -> vec3<f32> {
+// (D, A, B, L) of the wall at distance d, linearly interpolated from the 64-entry table.
+fn wall_sample(d_in: f32) -> vec4<f32> {
     let d = max(d_in, 0.0);
     if (d >= params.h) {
-        return vec3<f32>(0.0);
+        return vec4<f32>(0.0);
     }
     let f = d / params.h * 63.0;
     let i0 = min(u32(floor(f)), 62u);
     let t = f - f32(i0);
-    return mix(wall_table[i0].xyz, wall_table[i0 + 1u].xyz, t);
+    return mix(wall_table[i0], wall_table[i0 + 1u], t);
 }
 
-// Distance of x from wall w (0 x-min, 1 x-max, 2 y-min, ...) and that wall's inward normal.
-fn wall_distance(x: vec3<f32>, w: u32) -> f32 {
-    let a = w / 2u;
-    if (w % 2u == 0u) {
-        return x[a] - params.domain_min[a];
-    }
-    return params.domain_max[a] - x[a];
+struct WallTerms {
+    density: f32,
+    push: vec3<f32>,
+    normal: vec3<f32>,
+    viscosity: f32,
 }
 
-fn wall_normal(w: u32) -> vec3<f32> {
-    var n = vec3<f32>(0.0);
-    let a = w / 2u;
-    if (w % 2u == 0u) {
-        n[a] = 1.0;
-    } else {
-        n[a] = -1.0;
+// The six walls' combined contribution (twin: cpu::kernel::wall_terms). Per axis a,
+// f_a = 1 - D(d_lo) - D(d_hi) is the kernel's share inside the domain along a; edges and
+// corners scale each axis' terms by the other axes' f so no region is counted twice.
+fn wall_terms(x: vec3<f32>) -> WallTerms {
+    var f = vec3<f32>(0.0);
+    var ga = vec3<f32>(0.0);
+    var gb = vec3<f32>(0.0);
+    var gl = vec3<f32>(0.0);
+    for (var a = 0u; a < 3u; a++) {
+        let lo = wall_sample(x[a] - params.domain_min[a]);
+        let hi = wall_sample(params.domain_max[a] - x[a]);
+        f[a] = (1.0 - lo.x) - hi.x;
+        ga[a] = lo.y - hi.y;
+        gb[a] = lo.z - hi.z;
+        gl[a] = lo.w + hi.w;
     }
-    return n;
+    let others = vec3<f32>(f.y * f.z, f.x * f.z, f.x * f.y);
+    var w: WallTerms;
+    w.density = 1.0 - (f.x * f.y) * f.z;
+    w.push = ga * others;
+    w.normal = gb * others;
+    w.viscosity = (gl.x * others.x + gl.y * others.y) + gl.z * others.z;
+    return w;
 }

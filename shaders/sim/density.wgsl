@@ -33,11 +33,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid
         }
     }
     if (params.walls != 0u) {
-        var wall = 0.0;
-        for (var w = 0u; w < 6u; w++) {
-            wall += wall_sample(wall_distance(xi, w)).x;
-        }
-        rho += params.rest_density * wall;
+        rho += params.rest_density * wall_terms(xi).density;
     }
     let p = max(0.0, params.stiffness * (rho - params.rest_density));
     if (!finite(rho) || !finite(p)) {

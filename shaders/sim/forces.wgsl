@@ -61,10 +61,11 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid
     }
     var a = a_p + params.viscosity * a_v - params.surface_tension * st;
     if (params.walls != 0u) {
-        for (var w = 0u; w < 6u; w++) {
-            let s = wall_sample(wall_distance(xi, w));
-            a += wall_normal(w) * (2.0 * pi_term) * params.rest_density * s.y;
-        }
+        // Walls: mirrored pressure, and viscosity against a wall at rest (no-slip).
+        let w = wall_terms(xi);
+        a += w.push * ((2.0 * pi_term) * params.rest_density);
+        let damp = params.viscosity * (2.0 / (rho_i + params.rest_density)) * params.rest_density * w.viscosity;
+        a -= damp * vi;
     }
     a += params.gravity.xyz;
     if (!finite3(a)) {

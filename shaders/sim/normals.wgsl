@@ -18,7 +18,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid
     let xi = pos_s[i].xyz;
     let ci = cell_coord(xi);
     let h2 = params.h * params.h;
-    let rmin = 0.01 * params.h;
+    let rmin = 0.25 * params.h;
     var n = vec3<f32>(0.0);
     var neighbours = 0u;
     for (var dz = -1; dz <= 1; dz++) {
@@ -46,9 +46,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid
     }
     n *= h2;
     if (params.walls != 0u) {
-        for (var w = 0u; w < 6u; w++) {
-            n += wall_sample(wall_distance(xi, w)).z * wall_normal(w);
-        }
+        n += wall_terms(xi).normal;
     }
     if (!finite3(n)) {
         atomicOr(&flags[0], FLAG_NORMALS);

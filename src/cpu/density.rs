@@ -1,7 +1,7 @@
 //! Stage 4, density and pressure: `rho_i = sum_j m W(r_ij) + walls rho0 sum_w D(d_w)`,
 //! `p_i = max(0, k (rho_i - rho0))` (docs/physics.md "Stages", 4; paper eq. 1).
 
-use crate::cpu::kernel::{for_each_wall, poly6};
+use crate::cpu::kernel::{wall_terms, poly6};
 use crate::cpu::{collect_flagged, for_each_neighbour, xyz, FLAG_DENSITY};
 use crate::gpu::types::{SimParams, WALL_TABLE_LEN};
 
@@ -27,9 +27,7 @@ pub fn density_checked(
         let mut rho = 0.0f32;
         for_each_neighbour(p, pos_s, ranges, xi, |_, _, r2| rho += p.mass * poly6(p, r2));
         if p.walls != 0 {
-            let mut wd = 0.0f32;
-            for_each_wall(p, table, xi, |_, s| wd += s[0]);
-            rho += p.rest_density * wd;
+            rho += p.rest_density * wall_terms(p, table, xi).density;
         }
         let pr = (p.stiffness * (rho - p.rest_density)).max(0.0);
         (rho.is_finite() && pr.is_finite()).then_some([rho, pr])

@@ -2,7 +2,7 @@
 //! tension (paper eq. 5, `-K sum_j (m / rho_j) n~_j W`), the wall pressure and gravity
 //! (docs/physics.md "Stages", 6; paper eq. 2 divided by rho).
 
-use crate::cpu::kernel::{for_each_wall, poly6, spiky_grad_mag, visc_lap};
+use crate::cpu::kernel::{wall_terms, poly6, spiky_grad_mag, visc_lap};
 use crate::cpu::normals::CLASS_SPRAY;
 use crate::cpu::{collect_flagged, for_each_neighbour, xyz, FLAG_FORCES};
 use crate::gpu::types::{SimParams, WALL_TABLE_LEN};
@@ -74,11 +74,12 @@ pub fn forces_checked(
         }
         if p.walls != 0 {
             let c = 2.0 * pi_term;
-            for_each_wall(p, table, xi, |nw, s| {
-                for a in 0..3 {
-                    acc[a] += nw[a] * c * p.rest_density * s[1];
-                }
-            });
+            let w = wall_terms(p, table, xi);
+            let damp = p.viscosity * (2.0 / (rho_i + p.rest_density)) * p.rest_density * w.viscosity;
+            for a in 0..3 {
+                acc[a] += w.push[a] * (c * p.rest_density);
+                acc[a] -= damp * vi[a];
+            }
         }
         for (a, g) in acc.iter_mut().zip(&p.gravity).take(3) {
             *a += g;

@@ -122,7 +122,7 @@ pub fn wall_table(h: f32) -> [[f32; 4]; WALL_TABLE_LEN] {
     let mut t = [[0.0f32; 4]; WALL_TABLE_LEN];
     for (i, e) in t.iter_mut().enumerate() {
         let u = i as f64 / last;
-        *e = [wall_d_exact(u) as f32, wall_a_exact(u, h) as f32, wall_b_exact(u) as f32, 0.0];
+        *e = [wall_d_exact(u) as f32, wall_a_exact(u, h) as f32, wall_b_exact(u) as f32, wall_l_exact(u, h) as f32];
     }
     t
 }
@@ -130,9 +130,9 @@ pub fn wall_table(h: f32) -> [[f32; 4]; WALL_TABLE_LEN] {
 /// `(D, A, B)` at wall distance `d` (m) by linear interpolation: `f = d / h * 63`,
 /// `i0 = min(floor f, 62)`, `t = f - i0`, `a * (1 - t) + b * t` (WGSL `mix`). `d < 0` counts as 0;
 /// `d >= h` (or NaN) gives 0.
-pub fn wall_sample(table: &[[f32; 4]; WALL_TABLE_LEN], d: f32, h: f32) -> [f32; 3] {
+pub fn wall_sample(table: &[[f32; 4]; WALL_TABLE_LEN], d: f32, h: f32) -> [f32; 4] {
     if d.is_nan() || d >= h {
-        return [0.0; 3];
+        return [0.0; 4];
     }
     let last = (WALL_TABLE_LEN - 1) as f32;
     let f = d.max(0.0) / h * last;
@@ -143,30 +143,55 @@ pub fn wall_sample(table: &[[f32; 4]; WALL_TABLE_LEN], d: f32, h: f32) -> [f32; 
         a[0] * (1.0 - t) + b[0] * t,
         a[1] * (1.0 - t) + b[1] * t,
         a[2] * (1.0 - t) + b[2] * t,
+        a[3] * (1.0 - t) + b[3] * t,
     ]
 }
 
-/// Calls `f(n_w, [D, A, B])` for each domain wall closer than h to `x` (m), in the order x-min,
-/// x-max, y-min, y-max, z-min, z-max; `n_w` is the wall's inward unit normal and
-/// `d = clamp(x - min, 0, h)` (or `max - x`).
-pub fn for_each_wall(
-    p: &SimParams,
-    table: &[[f32; 4]; WALL_TABLE_LEN],
-    x: [f32; 3],
-    mut f: impl FnMut([f32; 3], [f32; 3]),
-) {
+/// `L(u)`, u = d / h: the viscosity Laplacian integrated over the half-space beyond a wall at
+/// distance d, `45/(pi h^6) * 2 pi int_d^h int_t^h (h - s) s ds dt = 7.5/h^2 (1 - 2u + 2u^3 - u^4)` (1/m^2).
+pub fn wall_l_exact(u: f64, h: f64) -> f64 {
+    if u >= 1.0 {
+        return 0.0;
+    }
+    let u = u.max(0.0);
+    7.5 / (h * h) * (1.0 - 2.0 * u + 2.0 * u.powi(3) - u.powi(4))
+}
+
+/// The six walls' combined contribution at `x` (docs/physics.md, "Walls"). Per axis a,
+/// `f_a = 1 - D(d_lo) - D(d_hi)` is the share of the kernel inside the domain along a; the
+/// walls' density share is `1 - f_x f_y f_z` and each axis' push (A) and normal (B) terms are
+/// scaled by the other two axes' `f`, so edges and corners do not count the region beyond two
+/// walls twice. Exact for a single wall. Same arithmetic order as `wall_terms` in kernel.wgsl.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WallTerms {
+    /// Share of the kernel's mass beyond the walls (dimensionless).
+    pub density: f32,
+    /// Sum of n_w A(d_w), 1/m.
+    pub push: [f32; 3],
+    /// Sum of n_w B(d_w), dimensionless.
+    pub normal: [f32; 3],
+    /// Sum of L(d_w) (the viscosity Laplacian over the walls), 1/m^2.
+    pub viscosity: f32,
+}
+
+pub fn wall_terms(p: &SimParams, table: &[[f32; 4]; WALL_TABLE_LEN], x: [f32; 3]) -> WallTerms {
+    let mut f = [0.0f32; 3];
+    let mut ga = [0.0f32; 3];
+    let mut gb = [0.0f32; 3];
+    let mut gl = [0.0f32; 3];
     for a in 0..3 {
-        let lo = (x[a] - p.domain_min[a]).max(0.0).min(p.h);
-        if lo < p.h {
-            let mut n = [0.0; 3];
-            n[a] = 1.0;
-            f(n, wall_sample(table, lo, p.h));
-        }
-        let hi = (p.domain_max[a] - x[a]).max(0.0).min(p.h);
-        if hi < p.h {
-            let mut n = [0.0; 3];
-            n[a] = -1.0;
-            f(n, wall_sample(table, hi, p.h));
-        }
+        let lo = wall_sample(table, x[a] - p.domain_min[a], p.h);
+        let hi = wall_sample(table, p.domain_max[a] - x[a], p.h);
+        f[a] = (1.0 - lo[0]) - hi[0];
+        ga[a] = lo[1] - hi[1];
+        gb[a] = lo[2] - hi[2];
+        gl[a] = lo[3] + hi[3];
+    }
+    let others = [f[1] * f[2], f[0] * f[2], f[0] * f[1]];
+    WallTerms {
+        density: 1.0 - (f[0] * f[1]) * f[2],
+        push: [ga[0] * others[0], ga[1] * others[1], ga[2] * others[2]],
+        normal: [gb[0] * others[0], gb[1] * others[1], gb[2] * others[2]],
+        viscosity: (gl[0] * others[0] + gl[1] * others[1]) + gl[2] * others[2],
     }
 }

@@ -1,8 +1,8 @@
 //! Stage 5, surface normals and classes by the paper's eq. (4), volume variant:
-//! `n_i = h^2 sum_{j != i} (m / rho_j) r_ij / max(r, 0.01 h)^3 W(r_ij) + walls sum_w B(d_w) n_w`,
+//! `n_i = h^2 sum_{j != i} (m / rho_j) r_ij / max(r, 0.25 h)^3 W(r_ij) + walls sum_w B(d_w) n_w`,
 //! class spray (2) without neighbours, surface (1) if `|n| > surface_threshold`, else interior (0).
 
-use crate::cpu::kernel::{for_each_wall, poly6};
+use crate::cpu::kernel::{wall_terms, poly6};
 use crate::cpu::{collect_flagged_with, for_each_neighbour, xyz, FLAG_NORMALS};
 use crate::gpu::types::{SimParams, WALL_TABLE_LEN};
 
@@ -18,7 +18,7 @@ pub const SPRAY_NORMAL: [f32; 3] = [0.0, -1.0e9, 0.0];
 /// `(n.x, n.y, n.z, class)` per sorted slot (n dimensionless); a non-finite n becomes 0 (then
 /// classified, so interior unless spray).
 /// Per neighbour and component the term is `(m / rho_j) * r_ij / (rm * rm * rm) * W`,
-/// `rm = max(r, 0.01 h)`; then `n = sum * (h * h)`, then `n += B * n_w` in wall order. The
+/// `rm = max(r, 0.25 h)`; then `n = sum * (h * h)`, then `n += B * n_w` in wall order. The
 /// finiteness check comes before the spray rule, as in `normals.wgsl`.
 pub fn normals(
     p: &SimParams,
@@ -40,7 +40,7 @@ pub fn normals_checked(
 ) -> (Vec<[f32; 4]>, u32) {
     collect_flagged_with(pos_s.len(), FLAG_NORMALS, |i| {
         let xi = xyz(pos_s[i]);
-        let rmin = 0.01 * p.h;
+        let rmin = 0.25 * p.h;
         let mut acc = [0.0f32; 3];
         let mut others = 0u32;
         for_each_neighbour(p, pos_s, ranges, xi, |j, rij, r2| {
@@ -58,11 +58,10 @@ pub fn normals_checked(
         let h2 = p.h * p.h;
         let mut n = [acc[0] * h2, acc[1] * h2, acc[2] * h2];
         if p.walls != 0 {
-            for_each_wall(p, table, xi, |nw, s| {
-                for a in 0..3 {
-                    n[a] += s[2] * nw[a];
-                }
-            });
+            let w = wall_terms(p, table, xi);
+            for a in 0..3 {
+                n[a] += w.normal[a];
+            }
         }
         let finite = n.iter().all(|v| v.is_finite());
         if !finite {

@@ -208,7 +208,7 @@ pub struct Material {
 
 impl Default for Material {
     fn default() -> Self {
-        Material { rest_density: 1000.0, viscosity: 0.002, surface_tension: 2.0 }
+        Material { rest_density: 1000.0, viscosity: 0.002, surface_tension: 0.5 }
     }
 }
 

@@ -136,6 +136,25 @@ fn scene_for(args: &cli::RenderArgs) -> anyhow::Result<Scene> {
         }
         scene.set_particle_target(n);
     }
+    if let Some(v) = &args.video {
+        scene.output.video = Some(v.clone());
+    }
+    if let Some(c) = args.crf {
+        scene.output.crf = Some(c);
+    }
+    if args.no_frames {
+        scene.output.png = false;
+    }
+    if !args.export.is_empty() {
+        scene.output.export = args.export.clone();
+    }
+    if let Some(k) = args.export_every {
+        scene.output.export_every = k;
+        scene.output.export_fps = None;
+    }
+    if let Some(h) = &args.hashing {
+        scene.simulation.hashing = h.parse()?;
+    }
     scene.validate()?;
     Ok(scene)
 }
@@ -144,8 +163,15 @@ fn render(args: cli::RenderArgs) -> anyhow::Result<ExitCode> {
     let mode: ProgressMode = args.progress.parse()?;
     let scene = scene_for(&args)?;
     tidal::run::color_mode(scene.render.pass)?;
-    let mut job = RenderJob::new(scene);
-    job.no_frames = args.no_frames;
+    let video = scene.output.video.clone();
+    let (w, h, fps) = (scene.render.width, scene.render.height, scene.output.fps);
+    let crf = scene.output.crf.unwrap_or(tidal::output::video::DEFAULT_CRF);
+    let mut job = RenderJob::new(scene)?;
+    if let Some(path) = video {
+        // Everything that can be known before simulating: ffmpeg, the encoder, the folder, the size.
+        tidal::output::video::preflight(&path, w, h)?;
+        job.extra_sinks.push(Box::new(tidal::output::video::VideoWriter::new(path, fps, crf, w, h)?));
+    }
     // Open the device before any terminal mode switch so driver messages cannot corrupt the TUI.
     let ctx = GpuContext::new().context("opening the GPU")?;
     let (ev_tx, ev_rx) = crossbeam_channel::unbounded::<Event>();

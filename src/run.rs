@@ -10,7 +10,8 @@ use crate::error::{Result, TidalError};
 use crate::gpu::timer::GpuTimer;
 use crate::gpu::GpuContext;
 use crate::output::png::PngSequence;
-use crate::output::{FrameSink, Image};
+use crate::output::particles::{ExportFormat, ParticleExporter};
+use crate::output::{FrameSink, Image, ParticleFrame};
 use crate::progress::{Command, Event, FrameStats, Preview, RunInfo, StageTiming, Summary};
 use crate::render::{Camera, ColorMode, FrameView, Renderer};
 use crate::scene::{Pass, Scene};
@@ -21,16 +22,39 @@ pub struct RenderJob {
     pub scene: Scene,
     /// Frames go to `<out_root>/<scene>/<pass>/`.
     pub out_root: PathBuf,
-    /// Skip the PNG sequence (only other sinks write).
-    pub no_frames: bool,
     /// Extra outputs (video, ...), initialised in the run's folder.
     pub extra_sinks: Vec<Box<dyn FrameSink>>,
+    /// Particle caches, written on the frames `export_frame` picks.
+    pub exporter: Option<ParticleExporter>,
 }
 
 impl RenderJob {
-    pub fn new(scene: Scene) -> RenderJob {
+    /// A job for `scene`: PNG frames if `output.png`, particle caches if `output.export`
+    /// (video is added by the caller, after its preflight).
+    pub fn new(scene: Scene) -> Result<RenderJob> {
         let out_root = scene.output.dir.clone();
-        RenderJob { scene, out_root, no_frames: false, extra_sinks: Vec::new() }
+        let formats = scene
+            .output
+            .export
+            .iter()
+            .map(|f| f.parse::<ExportFormat>())
+            .collect::<Result<Vec<_>>>()?;
+        let exporter = (!formats.is_empty())
+            .then(|| ParticleExporter::new(out_root.join(&scene.name).join("particles"), formats));
+        Ok(RenderJob { scene, out_root, extra_sinks: Vec::new(), exporter })
+    }
+
+    /// Whether frame `f` gets a particle cache: every `export_every` frames, or at
+    /// `export_fps` caches per simulated second (the first frame at or after each tick).
+    pub fn export_frame(&self, f: u32) -> bool {
+        let o = &self.scene.output;
+        match o.export_fps {
+            Some(rate) => {
+                let tick = |k: u32| (k as f64 / o.fps as f64 * rate as f64 + 1e-9).floor() as i64;
+                f == 0 || tick(f) > tick(f - 1)
+            }
+            None => f % o.export_every == 0,
+        }
     }
 
     /// `<out_root>/<scene>/<pass>`.
@@ -120,14 +144,18 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
     let renderer = Renderer::new(ctx, &sim, scene.render.width, scene.render.height)?;
     let mut timer = GpuTimer::new(ctx);
     let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2).clamp(1, 8);
-    let mut png = if job.no_frames { None } else { Some(PngSequence::new(pass_dir.clone(), threads)) };
+    let mut png = if scene.output.png { Some(PngSequence::new(pass_dir.clone(), threads)) } else { None };
     if let Some(p) = png.as_mut() {
         p.init(&pass_dir)?;
     }
     for s in job.extra_sinks.iter_mut() {
         s.init(&pass_dir)?;
     }
+    if let Some(e) = job.exporter.as_mut() {
+        e.init()?;
+    }
     let mut totals: Vec<StageTiming> = Vec::new();
+    let mut last_health: Option<Instant> = None;
     let mut written = 0u32;
     let mut stopped = false;
     let mut paused = false;
@@ -164,10 +192,23 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
                 Some(t) => t.finish(ctx)?.into_iter().map(|(n, ms)| StageTiming { name: n.into(), ms, gpu: true }).collect(),
                 None => vec![StageTiming { name: "gpu-frame".into(), ms: gpu_wait_ms, gpu: false }],
             };
-            let t1 = Instant::now();
-            let state = sim.read_state(ctx)?;
-            let health = state.health(&sim.params);
-            timings.push(StageTiming { name: "readback".into(), ms: t1.elapsed().as_secs_f64() * 1e3, gpu: false });
+            // Particle data leaves the GPU only for exported frames and, at most once a second,
+            // for the health numbers (and on the last frame).
+            let export = job.exporter.is_some() && job.export_frame(f);
+            let want_health = last_health.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0) || f + 1 == frames;
+            let mut health = None;
+            if export || want_health {
+                let t1 = Instant::now();
+                let state = sim.read_state(ctx)?;
+                health = Some(state.health(&sim.params));
+                last_health = Some(Instant::now());
+                if export {
+                    if let Some(e) = job.exporter.as_mut() {
+                        e.write(&particle_frame(&state, f, sim.steps as f64 * sim.params.dt as f64))?;
+                    }
+                }
+                timings.push(StageTiming { name: "readback".into(), ms: t1.elapsed().as_secs_f64() * 1e3, gpu: false });
+            }
             if let Some(p) = png.as_mut() {
                 p.write_frame(f, &image)?;
                 timings.push(StageTiming { name: "png".into(), ms: p.take_encode_ms(), gpu: false });
@@ -186,7 +227,7 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
                 steps: sim.steps,
                 elapsed: start.elapsed(),
                 timings,
-                health: Some(health),
+                health,
             }));
         }
         Ok(())
@@ -203,6 +244,13 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
             finish_err.get_or_insert(e);
         }
     }
+    let mut notes = Vec::new();
+    if let Some(e) = job.exporter.as_mut() {
+        if let Err(err) = e.finish() {
+            finish_err.get_or_insert(err);
+        }
+        notes.push(format!("particle caches: {} frames in {}", e.frames_written(), job.out_root.join(&job.scene.name).join("particles").display()));
+    }
     result?;
     if let Some(e) = finish_err {
         return Err(e);
@@ -218,6 +266,21 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
         elapsed: start.elapsed(),
         stopped_early: stopped,
         timings: totals,
-        notes: Vec::new(),
+        notes,
     })
+}
+
+/// Converts a read-back GPU state into an exported frame (current buffer order, with ids).
+pub fn particle_frame(state: &crate::sim::GpuState, frame: u32, time: f64) -> ParticleFrame {
+    ParticleFrame {
+        frame,
+        time,
+        id: state.ids.clone(),
+        pos: state.pos.iter().map(|p| [p[0], p[1], p[2]]).collect(),
+        vel: state.vel.iter().map(|v| [v[0], v[1], v[2]]).collect(),
+        density: state.dens.iter().map(|d| d[0]).collect(),
+        pressure: state.dens.iter().map(|d| d[1]).collect(),
+        normal: state.normal.iter().map(|n| [n[0], n[1], n[2]]).collect(),
+        class: state.normal.iter().map(|n| n[3] as u8).collect(),
+    }
 }

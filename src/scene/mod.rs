@@ -221,11 +221,36 @@ pub struct OutputCfg {
     pub fps: f32,
     /// Frames go to `<dir>/<scene name>/<pass>/frame_00000.png`.
     pub dir: PathBuf,
+    /// Write the PNG frame sequence (false: only video and particle caches).
+    pub png: bool,
+    /// Also encode the frames into this video (.mp4 H.264 or .webm VP9).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub video: Option<PathBuf>,
+    /// Video quality: constant rate factor (None: `output::video::DEFAULT_CRF`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub crf: Option<u32>,
+    /// Particle cache formats written to `<dir>/<scene name>/particles/` ("ply", "vtk").
+    pub export: Vec<String>,
+    /// Export every K-th frame (default 1); ignored when `export_fps` is set.
+    pub export_every: u32,
+    /// Export at this many caches per simulated second instead of every K frames.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub export_fps: Option<f32>,
 }
 
 impl Default for OutputCfg {
     fn default() -> Self {
-        OutputCfg { frames: 60, fps: 30.0, dir: PathBuf::from("out") }
+        OutputCfg {
+            frames: 60,
+            fps: 30.0,
+            dir: PathBuf::from("out"),
+            png: true,
+            video: None,
+            crf: None,
+            export: Vec::new(),
+            export_every: 1,
+            export_fps: None,
+        }
     }
 }
 
@@ -758,6 +783,30 @@ impl Scene {
         c.range("output.fps", o.fps, 0.1, 1000.0, false)?;
         if o.dir.as_os_str().is_empty() {
             return Err(c.err("output.dir", "must not be empty (use \".\" for the current folder)"));
+        }
+        if let Some(crf) = o.crf {
+            if crf > 63 {
+                return Err(c.err("output.crf", format!("{crf} is out of range; allowed: 0..=51 (mp4) or 0..=63 (webm)")));
+            }
+        }
+        if let Some(v) = &o.video {
+            if v.as_os_str().is_empty() {
+                return Err(c.err("output.video", "must not be empty; give a path ending in .mp4 or .webm"));
+            }
+        }
+        for e in &o.export {
+            if !schema::EXPORT_NAMES.contains(&e.as_str()) {
+                return Err(c.err("output.export", format!("unknown format {e:?}; allowed: ply, vtk")));
+            }
+        }
+        if o.export_every == 0 {
+            return Err(c.err("output.export_every", "0 is out of range; allowed: 1 or more frames"));
+        }
+        if let Some(f) = o.export_fps {
+            c.range("output.export_fps", f, 0.0, o.fps, true)?;
+        }
+        if !o.png && o.video.is_none() && o.export.is_empty() {
+            return Err(c.err("output.png", "false with no output.video and no output.export: the run would write nothing"));
         }
 
         let r = &self.render;

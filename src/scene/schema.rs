@@ -18,6 +18,8 @@ pub(crate) enum Kind {
     Vec3,
     /// A string out of a fixed list.
     Enum(&'static [&'static str]),
+    /// An array of strings, each out of a fixed list.
+    EnumList(&'static [&'static str]),
 }
 
 pub(crate) struct Key {
@@ -33,6 +35,7 @@ const fn req(name: &'static str, kind: Kind) -> Key {
     Key { name, kind, required: true }
 }
 
+pub(crate) const EXPORT_NAMES: &[&str] = &["ply", "vtk"];
 pub(crate) const HASHING_NAMES: &[&str] = &["gpu", "hybrid", "auto"];
 pub(crate) const PASS_NAMES: &[&str] = &[
     "normals",
@@ -65,7 +68,17 @@ const MATERIAL: &[Key] = &[
     opt("viscosity", Kind::Float),
     opt("surface_tension", Kind::Float),
 ];
-const OUTPUT: &[Key] = &[opt("frames", Kind::UInt), opt("fps", Kind::Float), opt("dir", Kind::Str)];
+const OUTPUT: &[Key] = &[
+    opt("frames", Kind::UInt),
+    opt("fps", Kind::Float),
+    opt("dir", Kind::Str),
+    opt("png", Kind::Bool),
+    opt("video", Kind::Str),
+    opt("crf", Kind::UInt),
+    opt("export", Kind::EnumList(EXPORT_NAMES)),
+    opt("export_every", Kind::UInt),
+    opt("export_fps", Kind::Float),
+];
 const RENDER: &[Key] = &[
     opt("width", Kind::UInt),
     opt("height", Kind::UInt),
@@ -152,6 +165,24 @@ fn check_kind(origin: &str, field: &str, kind: Kind, v: &Value) -> Result<()> {
                 format!("unknown value {s:?}; allowed: {}", names.join(", ")),
             )),
             _ => bad(&format!("a string, one of: {}", names.join(", "))),
+        },
+        Kind::EnumList(names) => match v {
+            Value::Array(a) => {
+                for x in a {
+                    match x {
+                        Value::String(s) if names.contains(&s.as_str()) => {}
+                        _ => {
+                            return Err(TidalError::scene(
+                                origin,
+                                field,
+                                format!("unknown entry {}; allowed: {}", describe(x), names.join(", ")),
+                            ))
+                        }
+                    }
+                }
+                Ok(())
+            }
+            _ => bad(&format!("an array of strings out of: {}", names.join(", "))),
         },
     }
 }

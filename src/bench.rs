@@ -12,6 +12,8 @@ use crate::gpu::timer::GpuTimer;
 use crate::gpu::GpuContext;
 use crate::render::Renderer;
 use crate::scene::{Pass, Scene};
+use crate::run::Mode;
+use crate::sim::hybrid::HybridHasher;
 use crate::sim::{SimSetup, Simulation};
 
 pub struct BenchOptions {
@@ -71,8 +73,9 @@ fn bench_scene(n: u32, width: u32, height: u32) -> Result<Scene> {
     Ok(scene)
 }
 
-/// Times `frames` frames of one step + render at `n` particles after a short warm-up.
-pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32) -> Result<SizeResult> {
+/// Times `frames` frames of one step + render at `n` particles after a short warm-up, with
+/// GPU-only or hybrid hashing (cell ids from the CPU while the GPU renders, paper Figure 5).
+pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32, mode: Mode) -> Result<SizeResult> {
     let scene = bench_scene(n, width, height)?;
     let setup = SimSetup::from_scene(&scene, ctx.max_binding())?;
     let view = crate::run::frame_view(&scene, setup.spacing)?;
@@ -82,21 +85,34 @@ pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32) -
     let warmup = 3;
     let mut wall = 0.0f64;
     let mut totals: Vec<(String, f64)> = Vec::new();
+    let hasher = HybridHasher::new(ctx, &sim);
+    let mut keys_ready = false;
     for f in 0..warmup + frames {
         let t0 = Instant::now();
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        sim.encode_steps(&mut enc, 1, timer.as_mut());
+        sim.encode_steps_from(&mut enc, 1, keys_ready, timer.as_mut());
+        if mode == Mode::Hybrid {
+            hasher.encode_copy(&mut enc, &sim);
+        }
+        let steps = ctx.queue.submit([enc.finish()]);
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
         renderer.encode(ctx, &mut enc, &sim, &view, timer.as_mut());
         if let Some(t) = timer.as_ref() {
             t.resolve(&mut enc);
         }
+        let t_render = Instant::now();
         ctx.queue.submit([enc.finish()]);
+        let cpu_ms = if mode == Mode::Hybrid { Some(hasher.hash_on_cpu(ctx, &sim, steps, t_render)?.cpu_cells_ms) } else { None };
+        keys_ready = mode == Mode::Hybrid;
         ctx.wait()?;
         let dt = t0.elapsed().as_secs_f64() * 1e3;
-        let stages = match timer.as_mut() {
+        let mut stages: Vec<(&'static str, f64)> = match timer.as_mut() {
             Some(t) => t.finish(ctx)?,
             None => Vec::new(),
         };
+        if let Some(ms) = cpu_ms {
+            stages.push(("cpu-cells", ms));
+        }
         if f >= warmup {
             wall += dt;
             for (name, ms) in stages {
@@ -109,7 +125,7 @@ pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32) -
     }
     sim.check_flags(ctx, 0, 0)?;
     let nf = frames.max(1) as f64;
-    let total_gpu: f64 = totals.iter().map(|(_, ms)| ms).sum::<f64>() / nf;
+    let total_gpu: f64 = totals.iter().filter(|(s, _)| s != "cpu-cells").map(|(_, ms)| ms).sum::<f64>() / nf;
     let stages: Vec<StageRow> = totals
         .iter()
         .map(|(s, ms)| StageRow { stage: s.clone(), ms: ms / nf, share: if total_gpu > 0.0 { ms / nf / total_gpu } else { 0.0 } })
@@ -117,11 +133,12 @@ pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32) -
     let sim_names: Vec<&str> = crate::sim::Stage::ALL.iter().map(|s| s.name()).collect();
     let have = !stages.is_empty();
     let step: f64 = stages.iter().filter(|r| sim_names.contains(&r.stage.as_str())).map(|r| r.ms).sum();
-    let render: f64 = stages.iter().filter(|r| !sim_names.contains(&r.stage.as_str())).map(|r| r.ms).sum();
+    let render: f64 =
+        stages.iter().filter(|r| !sim_names.contains(&r.stage.as_str()) && r.stage != "cpu-cells").map(|r| r.ms).sum();
     let frame_ms = wall / nf;
     Ok(SizeResult {
         particles: sim.num_particles(),
-        mode: "gpu".into(),
+        mode: if mode == Mode::Hybrid { "hybrid" } else { "gpu" }.into(),
         frame_ms,
         fps: 1e3 / frame_ms,
         step_gpu_ms: have.then_some(step),
@@ -180,11 +197,14 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
         }
         other => return Err(TidalError::Usage(format!("tidal bench {other:?}: allowed: stages, figure9"))),
     };
+    let modes: &[Mode] = if opts.what == "figure9" { &[Mode::Gpu, Mode::Hybrid] } else { &[Mode::Gpu] };
     let mut results = Vec::new();
     for n in sizes {
-        let r = measure(&ctx, n, opts.frames, opts.width, opts.height)?;
-        eprintln!("bench: {} particles: {:.3} ms per frame", r.particles, r.frame_ms);
-        results.push(r);
+        for &m in modes {
+            let r = measure(&ctx, n, opts.frames, opts.width, opts.height, m)?;
+            eprintln!("bench: {} particles, {}: {:.3} ms per frame", r.particles, r.mode, r.frame_ms);
+            results.push(r);
+        }
     }
     let report = BenchReport {
         adapter: ctx.info.name.clone(),

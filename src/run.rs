@@ -15,6 +15,8 @@ use crate::output::{FrameSink, Image, ParticleFrame};
 use crate::progress::{Command, Event, FrameStats, Preview, RunInfo, StageTiming, Summary};
 use crate::render::{Camera, ColorMode, FrameView, Renderer};
 use crate::scene::{Pass, Scene};
+use crate::scene::Hashing as HashingCfg;
+use crate::sim::hybrid::{HybridHasher, HybridTiming};
 use crate::sim::{SimSetup, Simulation};
 
 /// What to run: a validated scene (with command-line overrides applied) and output choices.
@@ -137,7 +139,7 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
         fps: scene.output.fps,
         substeps: setup.substeps,
         dt: setup.params.dt,
-        hashing: "gpu".into(),
+        hashing: scene.simulation.hashing.as_str().into(),
     };
     let _ = events.send(Event::Started(info));
     let mut sim = Simulation::new(ctx, &setup)?;
@@ -154,6 +156,10 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
     if let Some(e) = job.exporter.as_mut() {
         e.init()?;
     }
+    let hasher = HybridHasher::new(ctx, &sim);
+    let mut hashing = Hashing::new(scene.simulation.hashing);
+    let mut hashing_notes: Vec<String> = Vec::new();
+    let mut keys_ready = false;
     let mut totals: Vec<StageTiming> = Vec::new();
     let mut last_health: Option<Instant> = None;
     let mut written = 0u32;
@@ -175,23 +181,46 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
                 }
             }
             let first_step = sim.steps;
+            let t_frame = Instant::now();
             let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("tidal.frame") });
             if f > 0 {
-                sim.encode_steps(&mut enc, setup.substeps, timer.as_mut());
+                sim.encode_steps_from(&mut enc, setup.substeps, keys_ready, timer.as_mut());
             }
+            // Hybrid: copy the positions out behind the steps, so the CPU can hash them while
+            // the GPU renders (paper Figure 5).
+            let hybrid_next = f + 1 < frames && hashing.mode_for(f + 1) == Mode::Hybrid;
+            if hybrid_next {
+                hasher.encode_copy(&mut enc, &sim);
+            }
+            let steps_submission = ctx.queue.submit([enc.finish()]);
+            let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("tidal.render") });
             renderer.encode(ctx, &mut enc, &sim, &view, timer.as_mut());
             if let Some(t) = timer.as_ref() {
                 t.resolve(&mut enc);
             }
-            let t0 = Instant::now();
+            let t_render = Instant::now();
             ctx.queue.submit([enc.finish()]);
+            let hybrid_timing =
+                if hybrid_next { Some(hasher.hash_on_cpu(ctx, &sim, steps_submission, t_render)?) } else { None };
+            keys_ready = hybrid_next;
             let image = renderer.read_frame(ctx)?;
-            let gpu_wait_ms = t0.elapsed().as_secs_f64() * 1e3;
+            let render_done_s = t_render.elapsed().as_secs_f64();
+            let gpu_wait_ms = t_frame.elapsed().as_secs_f64() * 1e3;
             sim.check_flags(ctx, f, first_step)?;
             let mut timings: Vec<StageTiming> = match timer.as_mut() {
                 Some(t) => t.finish(ctx)?.into_iter().map(|(n, ms)| StageTiming { name: n.into(), ms, gpu: true }).collect(),
                 None => vec![StageTiming { name: "gpu-frame".into(), ms: gpu_wait_ms, gpu: false }],
             };
+            if let Some(h) = hybrid_timing {
+                timings.push(StageTiming { name: "cpu-cells".into(), ms: h.cpu_cells_ms, gpu: false });
+                hashing.record_overlap(&h, render_done_s);
+            }
+            if f > 0 {
+                if let Some(msg) = hashing.record_frame(f, gpu_wait_ms) {
+                    let _ = events.send(Event::Log(msg.clone()));
+                    hashing_notes.push(msg);
+                }
+            }
             // Particle data leaves the GPU only for exported frames and, at most once a second,
             // for the health numbers (and on the last frame).
             let export = job.exporter.is_some() && job.export_frame(f);
@@ -244,7 +273,10 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
             finish_err.get_or_insert(e);
         }
     }
-    let mut notes = Vec::new();
+    let mut notes = hashing_notes;
+    if let Some(n) = hashing.overlap_note() {
+        notes.push(n);
+    }
     if let Some(e) = job.exporter.as_mut() {
         if let Err(err) = e.finish() {
             finish_err.get_or_insert(err);
@@ -282,5 +314,86 @@ pub fn particle_frame(state: &crate::sim::GpuState, frame: u32, time: f64) -> Pa
         pressure: state.dens.iter().map(|d| d[1]).collect(),
         normal: state.normal.iter().map(|n| [n[0], n[1], n[2]]).collect(),
         class: state.normal.iter().map(|n| n[3] as u8).collect(),
+    }
+}
+
+/// Which hashing a frame's first step uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    Gpu,
+    Hybrid,
+}
+
+/// Frames 1 and 2 timed with hybrid hashing and 3 and 4 GPU-only when profiling.
+const AUTO_PROBE: [(u32, Mode); 4] = [(1, Mode::Hybrid), (2, Mode::Hybrid), (3, Mode::Gpu), (4, Mode::Gpu)];
+
+/// The hashing mode per frame, and for `auto` the measurement that picks one: what the
+/// paper's authors did by hand (section 7), done on the device at hand.
+pub struct Hashing {
+    cfg: HashingCfg,
+    chosen: Option<Mode>,
+    probe: Vec<(Mode, f64)>,
+    overlap: Vec<f64>,
+}
+
+impl Hashing {
+    pub fn new(cfg: HashingCfg) -> Hashing {
+        Hashing { cfg, chosen: None, probe: Vec::new(), overlap: Vec::new() }
+    }
+
+    pub fn mode_for(&self, frame: u32) -> Mode {
+        match self.cfg {
+            HashingCfg::Gpu => Mode::Gpu,
+            HashingCfg::Hybrid => Mode::Hybrid,
+            HashingCfg::Auto => match self.chosen {
+                Some(m) => m,
+                None => AUTO_PROBE.iter().find(|(f, _)| *f == frame).map(|(_, m)| *m).unwrap_or(Mode::Gpu),
+            },
+        }
+    }
+
+    /// Records frame `f`'s wall time (steps + render, ms); returns the decision once made.
+    pub fn record_frame(&mut self, f: u32, ms: f64) -> Option<String> {
+        if self.cfg != HashingCfg::Auto || self.chosen.is_some() {
+            return None;
+        }
+        if let Some((_, m)) = AUTO_PROBE.iter().find(|(k, _)| *k == f) {
+            self.probe.push((*m, ms));
+        }
+        if f < AUTO_PROBE[AUTO_PROBE.len() - 1].0 {
+            return None;
+        }
+        let mean = |m: Mode| {
+            let v: Vec<f64> = self.probe.iter().filter(|(x, _)| *x == m).map(|(_, t)| *t).collect();
+            v.iter().sum::<f64>() / v.len().max(1) as f64
+        };
+        let (g, h) = (mean(Mode::Gpu), mean(Mode::Hybrid));
+        let pick = if h < g { Mode::Hybrid } else { Mode::Gpu };
+        self.chosen = Some(pick);
+        Some(format!(
+            "hashing auto: gpu {g:.2} ms/frame, hybrid {h:.2} ms/frame (frames 1-4, steps + render) -> {}",
+            if pick == Mode::Hybrid { "hybrid" } else { "gpu" }
+        ))
+    }
+
+    /// Share of the CPU hashing that ran while the render was still in flight.
+    fn record_overlap(&mut self, h: &HybridTiming, render_done_s: f64) {
+        let dur = h.cpu_end_s - h.cpu_start_s;
+        if dur > 0.0 {
+            let inside = (h.cpu_end_s.min(render_done_s) - h.cpu_start_s).max(0.0);
+            self.overlap.push(inside / dur);
+        }
+    }
+
+    fn overlap_note(&self) -> Option<String> {
+        if self.overlap.is_empty() {
+            return None;
+        }
+        let mean = self.overlap.iter().sum::<f64>() / self.overlap.len() as f64;
+        Some(format!(
+            "hybrid hashing: {:.0}% of the cpu-cells time ran while the frame's render was in flight ({} frames)",
+            100.0 * mean,
+            self.overlap.len()
+        ))
     }
 }

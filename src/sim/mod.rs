@@ -6,6 +6,7 @@ pub mod buffers;
 pub mod cells;
 pub mod density;
 pub mod forces;
+pub mod hybrid;
 pub mod integrate;
 pub mod normals;
 pub mod ranges;
@@ -174,9 +175,26 @@ impl Simulation {
     }
 
     /// Records `substeps` time steps into `enc`.
-    pub fn encode_steps(&mut self, enc: &mut wgpu::CommandEncoder, substeps: u32, mut timer: Option<&mut GpuTimer>) {
-        for _ in 0..substeps {
-            self.encode_step(enc, timer.as_deref_mut());
+    pub fn encode_steps(&mut self, enc: &mut wgpu::CommandEncoder, substeps: u32, timer: Option<&mut GpuTimer>) {
+        self.encode_steps_from(enc, substeps, false, timer);
+    }
+
+    /// Like `encode_steps`; with `keys_uploaded` the first step skips the cells stage because
+    /// the cell ids were computed on the CPU and uploaded (hybrid hashing).
+    pub fn encode_steps_from(
+        &mut self,
+        enc: &mut wgpu::CommandEncoder,
+        substeps: u32,
+        keys_uploaded: bool,
+        mut timer: Option<&mut GpuTimer>,
+    ) {
+        for k in 0..substeps {
+            for stage in Stage::ALL {
+                if stage == Stage::Cells && k == 0 && keys_uploaded {
+                    continue;
+                }
+                self.encode_stage(enc, stage, timer.as_deref_mut());
+            }
         }
         self.steps += substeps as u64;
     }

@@ -1,0 +1,33 @@
+//! Hybrid CPU/GPU hashing gives the same particle state and frames as GPU-only hashing, and
+//! `auto` reports the two measured frame times it chose between.
+
+use std::process::Command;
+
+fn render(mode: &str, dir: &std::path::Path) -> String {
+    let o = Command::new(env!("CARGO_BIN_EXE_tidal"))
+        .args(["render", "tiny", "--progress", "plain", "--frames", "6", "--export", "ply", "--hashing", mode, "--out"])
+        .arg(dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{mode}: {}", String::from_utf8_lossy(&o.stderr));
+    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+#[test]
+fn hybrid_and_auto_match_gpu_bit_for_bit() {
+    let dirs: Vec<_> = (0..3).map(|_| tempfile::tempdir().unwrap()).collect();
+    let logs: Vec<String> = ["gpu", "hybrid", "auto"].iter().zip(&dirs).map(|(m, d)| render(m, d.path())).collect();
+    for f in 0..6 {
+        for sub in ["tiny/normals", "tiny/particles"] {
+            let ext = if sub.ends_with("normals") { "png" } else { "ply" };
+            let name = format!("{sub}/frame_{f:05}.{ext}");
+            let a = std::fs::read(dirs[0].path().join(&name)).unwrap();
+            for d in &dirs[1..] {
+                assert_eq!(a, std::fs::read(d.path().join(&name)).unwrap(), "{name} differs between hashing modes");
+            }
+        }
+    }
+    assert!(logs[1].contains("cpu-cells"), "hybrid reports a cpu-cells timing row: {}", logs[1]);
+    assert!(logs[1].contains("ran while the frame's render was in flight"), "{}", logs[1]);
+    assert!(logs[2].contains("hashing auto: gpu") && logs[2].contains("ms/frame"), "auto explains its choice: {}", logs[2]);
+}

@@ -28,7 +28,7 @@ pub struct BenchOptions {
     pub chart: Option<PathBuf>,
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
 pub struct StageRow {
     pub stage: String,
     /// Mean GPU time per frame, ms.
@@ -37,7 +37,7 @@ pub struct StageRow {
     pub share: f64,
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
 pub struct SizeResult {
     pub particles: u32,
     pub mode: String,
@@ -51,7 +51,7 @@ pub struct SizeResult {
     pub stages: Vec<StageRow>,
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
 pub struct BenchReport {
     pub adapter: String,
     pub backend: String,
@@ -180,7 +180,74 @@ pub fn table(report: &BenchReport) -> String {
     s
 }
 
+/// The report as a chart: frame rate against particle count per mode (figure9), or the
+/// per-stage shares as bars (stages, the paper's Figure 3).
+pub fn chart(report: &BenchReport) -> image::RgbImage {
+    use crate::chart::{render_bar_chart, render_line_chart, BarChart, LineChart, Series};
+    if report.what == "figure9" {
+        let colors = [[31u8, 119, 180], [214, 39, 40], [44, 160, 44], [148, 103, 189]];
+        let mut modes: Vec<String> = Vec::new();
+        for r in &report.results {
+            if !modes.contains(&r.mode) {
+                modes.push(r.mode.clone());
+            }
+        }
+        let series = modes
+            .iter()
+            .enumerate()
+            .map(|(i, m)| Series {
+                name: if m == "gpu" { "GPU only".to_string() } else { "CPU+GPU (hybrid hashing)".to_string() },
+                points: report.results.iter().filter(|r| &r.mode == m).map(|r| (r.particles as f64, r.fps)).collect(),
+                color: colors[i % colors.len()],
+            })
+            .collect();
+        render_line_chart(
+            &LineChart {
+                title: format!("Figure 9: step + render, {} ({}x{})", report.adapter, report.width, report.height),
+                x_label: "particles".into(),
+                y_label: "frames per second".into(),
+                series,
+                log_x: true,
+            },
+            960,
+            600,
+        )
+    } else {
+        let r = report.results.first();
+        let bars = r.map(|r| r.stages.iter().map(|s| (s.stage.clone(), 100.0 * s.share)).collect()).unwrap_or_default();
+        render_bar_chart(
+            &BarChart {
+                title: format!(
+                    "Figure 3: stage shares, {} particles, {}",
+                    r.map(|r| r.particles).unwrap_or(0),
+                    report.adapter
+                ),
+                y_label: "share of GPU frame time (%)".into(),
+                bars,
+                color: [31, 119, 180],
+            },
+            960,
+            520,
+        )
+    }
+}
+
+/// Redraws the chart of a saved `--json` report.
+pub fn plot(json: &std::path::Path, out: &std::path::Path) -> Result<()> {
+    let text = std::fs::read_to_string(json).map_err(|e| TidalError::io(json, e))?;
+    let report: BenchReport = serde_json::from_str(&text)
+        .map_err(|e| TidalError::Usage(format!("{}: not a tidal bench JSON report: {e}", json.display())))?;
+    crate::chart::save_png(&chart(&report), out)
+}
+
 pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
+    if opts.what == "plot" {
+        let json = opts.json.as_ref().ok_or_else(|| TidalError::Usage("tidal bench plot needs --json FILE (a saved report)".into()))?;
+        let out = opts.chart.as_ref().ok_or_else(|| TidalError::Usage("tidal bench plot needs --chart FILE.png".into()))?;
+        plot(json, out)?;
+        println!("tidal: wrote {}", out.display());
+        return Ok(empty_report());
+    }
     let ctx = GpuContext::new()?;
     let sizes: Vec<u32> = match opts.what.as_str() {
         "stages" => vec![opts.particles],
@@ -195,7 +262,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
             }
             v
         }
-        other => return Err(TidalError::Usage(format!("tidal bench {other:?}: allowed: stages, figure9"))),
+        other => return Err(TidalError::Usage(format!("tidal bench {other:?}: allowed: stages, figure9, plot"))),
     };
     let modes: &[Mode] = if opts.what == "figure9" { &[Mode::Gpu, Mode::Hybrid] } else { &[Mode::Gpu] };
     let mut results = Vec::new();
@@ -220,5 +287,13 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
         let text = serde_json::to_string_pretty(&report).map_err(|e| TidalError::Other(e.to_string()))?;
         std::fs::write(p, text).map_err(|e| TidalError::io(p, e))?;
     }
+    if let Some(p) = &opts.chart {
+        crate::chart::save_png(&chart(&report), p)?;
+        eprintln!("tidal: chart written to {}", p.display());
+    }
     Ok(report)
+}
+
+fn empty_report() -> BenchReport {
+    BenchReport { adapter: String::new(), backend: String::new(), what: "plot".into(), width: 0, height: 0, frames: 0, results: Vec::new() }
 }

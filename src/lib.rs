@@ -5,6 +5,7 @@
 //! `render` draws the simulation's buffers, `output` writes frames, video and particle caches.
 
 pub mod bench;
+pub mod chart;
 pub mod compare;
 pub mod cpu;
 pub mod error;

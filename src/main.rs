@@ -193,6 +193,17 @@ fn render(args: cli::RenderArgs) -> anyhow::Result<ExitCode> {
             }
         })
         .context("starting the worker thread")?;
+    // Ctrl-C outside the TUI (plain or no progress): stop after the frame in flight, so every
+    // written frame stays whole and the video is closed playable; a second Ctrl-C quits at once.
+    let stop_tx = cmd_tx.clone();
+    let presses = std::sync::atomic::AtomicU32::new(0);
+    let _ = ctrlc::set_handler(move || {
+        if presses.fetch_add(1, std::sync::atomic::Ordering::SeqCst) > 0 {
+            std::process::exit(130);
+        }
+        eprintln!("tidal: stopping after the frame in flight (Ctrl-C again to quit now)");
+        let _ = stop_tx.send(Ctl::Stop);
+    });
     let outcome = tidal::tui::watch(mode.resolve(), ev_rx, cmd_tx);
     let result = worker.join().map_err(|_| anyhow::anyhow!("the worker thread panicked"))?;
     match (outcome, result) {

@@ -43,7 +43,7 @@ pub struct Health {
     pub max_speed: f32,
     /// CFL number max_speed * dt / h.
     pub cfl: f32,
-    /// max |rho - rho0| / rho0 and the mean, over non-spray particles.
+    /// max |rho - rho0| / rho0 and the mean, over interior (not surface, not spray) particles.
     pub density_err_max: f32,
     pub density_err_mean: f32,
     pub surface: u32,

@@ -138,3 +138,35 @@ fn bad_flags_exit_2() {
         assert!(!e.contains("panicked"), "{e}");
     }
 }
+
+#[test]
+fn ctrl_c_in_plain_mode_stops_cleanly() {
+    let out = tempfile::tempdir().unwrap();
+    let mut child = tidal()
+        .args(["render", "tiny", "--frames", "400", "--size", "64x64", "--progress", "plain", "--out"])
+        .arg(out.path())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let dir = out.path().join("tiny/normals");
+    let t = std::time::Instant::now();
+    while pngs_if_any(&dir) < 3 {
+        assert!(t.elapsed().as_secs() < 60, "frames appear");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    let ok = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(ok.success());
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "exit after Ctrl-C: {:?} {}", o.status, String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("stopped"), "{}", String::from_utf8_lossy(&o.stdout));
+    let files = pngs(&dir);
+    assert!(files.len() < 400);
+    for f in &files {
+        image::open(f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+    }
+}
+
+fn pngs_if_any(dir: &Path) -> usize {
+    std::fs::read_dir(dir).map(|r| r.filter(|e| e.as_ref().is_ok_and(|e| e.path().extension().is_some_and(|x| x == "png"))).count()).unwrap_or(0)
+}

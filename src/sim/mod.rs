@@ -260,7 +260,10 @@ impl GpuState {
                 continue;
             }
             if class > 0.5 {
+                // Surface particles lack neighbours by definition; their density deficit is
+                // not a compression error, so the error is measured over interior particles.
                 h.surface += 1;
+                continue;
             }
             let rho = self.dens.get(i).map(|d| d[0]).unwrap_or(params.rest_density);
             let e = (rho - params.rest_density).abs() / params.rest_density;

@@ -1,0 +1,93 @@
+//! Golden-image regression tests: every pass rendered from fixed particle data and from a few
+//! simulated frames of a fixed scene, compared with FLIP against `tests/golden/*.png`.
+//! `TIDAL_BLESS=1 cargo test --test golden` rewrites the goldens; a missing golden fails under
+//! `CI=true`. On failure the actual and a difference image are written next to the golden.
+//!
+//! Thresholds: on the device that blessed them the images are bit-identical (the whole pipeline
+//! is deterministic), so any real change shows. Across devices, rasterisers differ in which
+//! pixels on a sphere's silhouette are covered and in the last bit of shading; such edge
+//! pixels are a small share of a 128x128 frame. A FLIP mean of 0.02 (well under the 0.05 at
+//! which faint grain becomes visible, see compare::DEFAULT_THRESHOLD) and a 99th percentile of
+//! 0.5 allow those edge pixels and nothing larger.
+
+mod common;
+
+use std::path::PathBuf;
+
+use common::*;
+use tidal::compare::golden_check;
+use tidal::render::Renderer;
+use tidal::scene::{Pass, Scene};
+use tidal::sim::{SimSetup, Simulation};
+
+const MEAN_LIMIT: f32 = 0.02;
+const P99_LIMIT: f32 = 0.5;
+
+fn golden_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden")
+}
+
+fn render(ctx: &tidal::gpu::GpuContext, scene: &Scene, sim: &Simulation, spacing: f32) -> image::RgbaImage {
+    let view = tidal::run::frame_view(scene, spacing).unwrap();
+    let r = Renderer::new(ctx, sim, scene.render.width, scene.render.height).unwrap();
+    let mut enc = ctx.device.create_command_encoder(&Default::default());
+    r.encode(ctx, &mut enc, sim, &view, None);
+    ctx.queue.submit([enc.finish()]);
+    let img = r.read_frame(ctx).unwrap();
+    image::RgbaImage::from_raw(img.width, img.height, img.rgba).unwrap()
+}
+
+fn fixed_scene(pass: Pass) -> Scene {
+    let mut s = Scene::load("tiny", &[]).unwrap();
+    s.render.pass = pass;
+    s.render.width = 128;
+    s.render.height = 128;
+    s.camera.position = Some([1.3, 1.1, 1.6]);
+    s.camera.target = Some([0.5, 0.45, 0.5]);
+    s
+}
+
+/// A 10x10x10 lattice cube with a lone spray particle above it.
+fn fixed_particles() -> (Vec<[f32; 4]>, f32) {
+    let s = 0.04;
+    let mut pos = lattice([0.3, 0.25, 0.3], [0.7, 0.65, 0.7], s);
+    pos.push([0.5, 0.85, 0.5, 1.0]);
+    (pos, s)
+}
+
+#[test]
+fn goldens_from_fixed_particles() {
+    let ctx = ctx();
+    let (pos, s) = fixed_particles();
+    let c = Config { spacing: s, ..Default::default() };
+    let vel = vec![[0.0f32; 4]; pos.len()];
+    let sim = Simulation::new(&ctx, &setup(&c, pos, vel)).unwrap();
+    let mut failures = Vec::new();
+    for pass in [Pass::Normals, Pass::Surface, Pass::NormalsSigned] {
+        let scene = fixed_scene(pass);
+        let img = render(&ctx, &scene, &sim, s);
+        if let Err(e) = golden_check(&format!("fixed_{}", pass.as_str()), &img, &golden_dir(), MEAN_LIMIT, P99_LIMIT) {
+            failures.push(e.to_string());
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+#[test]
+fn goldens_from_simulated_frames() {
+    let ctx = ctx();
+    let scene = fixed_scene(Pass::Normals);
+    let setup = SimSetup::from_scene(&scene, ctx.max_binding()).unwrap();
+    let mut sim = Simulation::new(&ctx, &setup).unwrap();
+    let mut failures = Vec::new();
+    for frame in 0..3u32 {
+        if frame > 0 {
+            sim.advance(&ctx, setup.substeps * 3).unwrap();
+        }
+        let img = render(&ctx, &scene, &sim, setup.spacing);
+        if let Err(e) = golden_check(&format!("tiny_normals_{frame}"), &img, &golden_dir(), MEAN_LIMIT, P99_LIMIT) {
+            failures.push(e.to_string());
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}

@@ -19,16 +19,10 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid
     var rho = 0.0;
     for (var dz = -1; dz <= 1; dz++) {
         for (var dy = -1; dy <= 1; dy++) {
-            for (var dx = -1; dx <= 1; dx++) {
-                let c = ci + vec3<i32>(dx, dy, dz);
-                if (!cell_inside(c)) {
-                    continue;
-                }
-                let r = ranges[cell_key(c)];
-                for (var j = r.x; j < r.y; j++) {
-                    let d = xi - pos_s[j].xyz;
-                    rho += params.mass * poly6(dot(d, d));
-                }
+            let r = row_slots(ci, dy, dz);
+            for (var j = r.x; j < r.y; j++) {
+                let d = xi - pos_s[j].xyz;
+                rho += params.mass * poly6(dot(d, d));
             }
         }
     }

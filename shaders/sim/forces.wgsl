@@ -29,33 +29,27 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid
     var st = vec3<f32>(0.0);
     for (var dz = -1; dz <= 1; dz++) {
         for (var dy = -1; dy <= 1; dy++) {
-            for (var dx = -1; dx <= 1; dx++) {
-                let c = ci + vec3<i32>(dx, dy, dz);
-                if (!cell_inside(c)) {
+            let r = row_slots(ci, dy, dz);
+            for (var j = r.x; j < r.y; j++) {
+                let d = xi - pos_s[j].xyz;
+                let r2 = dot(d, d);
+                if (r2 >= h2) {
                     continue;
                 }
-                let r = ranges[cell_key(c)];
-                for (var j = r.x; j < r.y; j++) {
-                    let d = xi - pos_s[j].xyz;
-                    let r2 = dot(d, d);
-                    if (r2 >= h2) {
-                        continue;
-                    }
-                    let rho_j = dens[j].x;
-                    let nj = normal[j];
-                    if (nj.w < 1.5) {
-                        st += (params.mass / rho_j) * nj.xyz * poly6(r2);
-                    }
-                    if (j == i) {
-                        continue;
-                    }
-                    let rr = sqrt(r2);
-                    if (rr > 0.0) {
-                        let pj_term = dens[j].y / (rho_j * rho_j);
-                        a_p += params.mass * (pi_term + pj_term) * spiky_grad_mag(rr) * d / rr;
-                    }
-                    a_v += params.mass * (vel_s[j].xyz - vi) * (2.0 / (rho_i + rho_j)) * visc_lap(rr);
+                let rho_j = dens[j].x;
+                let nj = normal[j];
+                if (nj.w < 1.5) {
+                    st += (params.mass / rho_j) * nj.xyz * poly6(r2);
                 }
+                if (j == i) {
+                    continue;
+                }
+                let rr = sqrt(r2);
+                if (rr > 0.0) {
+                    let pj_term = dens[j].y / (rho_j * rho_j);
+                    a_p += params.mass * (pi_term + pj_term) * spiky_grad_mag(rr) * d / rr;
+                }
+                a_v += params.mass * (vel_s[j].xyz - vi) * (2.0 / (rho_i + rho_j)) * visc_lap(rr);
             }
         }
     }

@@ -23,23 +23,17 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid
     var neighbours = 0u;
     for (var dz = -1; dz <= 1; dz++) {
         for (var dy = -1; dy <= 1; dy++) {
-            for (var dx = -1; dx <= 1; dx++) {
-                let c = ci + vec3<i32>(dx, dy, dz);
-                if (!cell_inside(c)) {
+            let r = row_slots(ci, dy, dz);
+            for (var j = r.x; j < r.y; j++) {
+                if (j == i) {
                     continue;
                 }
-                let r = ranges[cell_key(c)];
-                for (var j = r.x; j < r.y; j++) {
-                    if (j == i) {
-                        continue;
-                    }
-                    let d = xi - pos_s[j].xyz;
-                    let r2 = dot(d, d);
-                    if (r2 < h2) {
-                        neighbours += 1u;
-                        let rr = max(sqrt(r2), rmin);
-                        n += (params.mass / dens[j].x) * d / (rr * rr * rr) * poly6(r2);
-                    }
+                let d = xi - pos_s[j].xyz;
+                let r2 = dot(d, d);
+                if (r2 < h2) {
+                    neighbours += 1u;
+                    let rr = max(sqrt(r2), rmin);
+                    n += (params.mass / dens[j].x) * d / (rr * rr * rr) * poly6(r2);
                 }
             }
         }

@@ -7,6 +7,7 @@ use crate::gpu::GpuContext;
 pub const PARAMS: &str = include_str!("../../shaders/common/params.wgsl");
 pub const GRID: &str = include_str!("../../shaders/common/grid.wgsl");
 pub const KERNEL: &str = include_str!("../../shaders/common/kernel.wgsl");
+pub const NEIGHBOURS: &str = include_str!("../../shaders/common/neighbours.wgsl");
 
 /// Workgroup size of the per-particle and per-cell kernels.
 pub const WORKGROUP_SIZE: u32 = 128;
@@ -35,9 +36,9 @@ pub fn all() -> Vec<ShaderSource> {
         sim_shader!("scan", "sim/scan.wgsl", [], SCAN_WORKGROUP_SIZE),
         sim_shader!("scan_add", "sim/scan_add.wgsl", [], SCAN_WORKGROUP_SIZE),
         sim_shader!("ranges", "sim/ranges.wgsl", [PARAMS, GRID], WORKGROUP_SIZE),
-        sim_shader!("density", "sim/density.wgsl", [PARAMS, GRID, KERNEL], WORKGROUP_SIZE),
-        sim_shader!("normals", "sim/normals.wgsl", [PARAMS, GRID, KERNEL], WORKGROUP_SIZE),
-        sim_shader!("forces", "sim/forces.wgsl", [PARAMS, GRID, KERNEL], WORKGROUP_SIZE),
+        sim_shader!("density", "sim/density.wgsl", [PARAMS, GRID, KERNEL, NEIGHBOURS], WORKGROUP_SIZE),
+        sim_shader!("normals", "sim/normals.wgsl", [PARAMS, GRID, KERNEL, NEIGHBOURS], WORKGROUP_SIZE),
+        sim_shader!("forces", "sim/forces.wgsl", [PARAMS, GRID, KERNEL, NEIGHBOURS], WORKGROUP_SIZE),
         sim_shader!("integrate", "sim/integrate.wgsl", [PARAMS, GRID], WORKGROUP_SIZE),
         sim_shader!("spheres", "render/spheres.wgsl", [], WORKGROUP_SIZE),
     ]

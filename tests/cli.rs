@@ -142,7 +142,7 @@ fn bad_flags_exit_2() {
 #[test]
 fn ctrl_c_in_plain_mode_stops_cleanly() {
     let out = tempfile::tempdir().unwrap();
-    let mut child = tidal()
+    let child = tidal()
         .args(["render", "tiny", "--frames", "400", "--size", "64x64", "--progress", "plain", "--out"])
         .arg(out.path())
         .stdout(std::process::Stdio::piped())

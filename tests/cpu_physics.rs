@@ -1,6 +1,9 @@
 //! Whole-pipeline checks of the CPU twin: the neighbour search against brute force, the sort,
 //! momentum in free fall, eq. (4) normals and classes, spray, determinism, non-finite flags.
 
+mod common;
+
+use common::box_params;
 use tidal::cpu::cells::cells;
 use tidal::cpu::integrate::integrate_checked;
 use tidal::cpu::kernel::{kernel_consts, lattice_mass};
@@ -13,40 +16,6 @@ use tidal::cpu::{
 };
 use tidal::gpu::types::SimParams;
 
-/// SimParams for a box domain sampled at `spacing` with `h = ratio * spacing` (water-like values).
-fn box_params(min: [f32; 3], max: [f32; 3], spacing: f32, ratio: f32, walls: bool) -> SimParams {
-    let h = ratio * spacing;
-    let mut dims = [0u32; 4];
-    for a in 0..3 {
-        dims[a] = (((max[a] - min[a]) / h).ceil() as u32).max(1);
-    }
-    dims[3] = dims[0] * dims[1] * dims[2];
-    let k = kernel_consts(h);
-    let (rho0, c, nu, cfl, dt_max, fps) = (1000.0f32, 20.0f32, 1.0e-3f32, 0.4f32, 1.0e-3f32, 60.0f32);
-    let dt = dt_max.min(cfl * h / c).min(0.125 * h * h / nu);
-    let substeps = ((1.0 / fps) / dt).ceil();
-    SimParams {
-        domain_min: [min[0], min[1], min[2], 0.0],
-        domain_max: [max[0], max[1], max[2], 0.0],
-        gravity: [0.0, -9.81, 0.0, 0.0],
-        grid_dims: dims,
-        h,
-        mass: lattice_mass(rho0, spacing, h),
-        rest_density: rho0,
-        stiffness: c * c,
-        viscosity: nu,
-        surface_tension: 0.0,
-        dt: 1.0 / (fps * substeps),
-        num_particles: 0,
-        surface_threshold: 0.35,
-        restitution: 0.5,
-        poly6: k.poly6,
-        spiky_grad: k.spiky_grad,
-        visc_lap: k.visc_lap,
-        walls: u32::from(walls),
-        _pad: [0; 2],
-    }
-}
 
 /// Lattice block `nx * ny * nz` at `origin + spacing * (i, j, k)`, x fastest.
 fn lattice(origin: [f32; 3], n: [usize; 3], s: f32) -> Vec<[f32; 4]> {

@@ -12,7 +12,7 @@ use crate::gpu::types::{SimParams, WALL_TABLE_LEN};
 /// In one neighbour loop (self included), per component: `fs += (m / rho_j) * n~_j * W`; for
 /// `j != i` and `r > 0`: `fp += m * (pi + pj) * spiky * r_ij / r` with `pi = p_i / (rho_i rho_i)`;
 /// for `j != i`: `fv += m * (v_j - v_i) * (2 / (rho_i + rho_j)) * lap`. Then
-/// `a = fp + nu * fv - K * fs`, then `a += n_w * (2 pi) * rho0 * A` wall by wall, then `a += g`
+/// `a = fp + nu * fv - K * fs`, then the wall terms (`P (2 pi) rho0`, minus the no-slip `damp v_i`), then `a += g`
 /// (left to right, as in `forces.wgsl`).
 pub fn forces(
     p: &SimParams,

@@ -2,7 +2,7 @@
 //! seeded random particles and parameters built the way `SimSetup` builds them.
 #![allow(dead_code)]
 
-use tidal::cpu::kernel;
+use tidal::cpu::kernel::{self, kernel_consts, lattice_mass};
 use tidal::gpu::types::{SimParams, WALL_TABLE_LEN};
 use tidal::gpu::GpuContext;
 use tidal::sim::setup::{grid_dims, time_step};
@@ -151,4 +151,39 @@ pub fn max_diff4(a: &[[f32; 4]], b: &[[f32; 4]], comps: usize) -> (f32, f32) {
         }
     }
     (d, m)
+}
+
+/// SimParams for a box domain sampled at `spacing` with `h = ratio * spacing` (water-like values).
+pub fn box_params(min: [f32; 3], max: [f32; 3], spacing: f32, ratio: f32, walls: bool) -> SimParams {
+    let h = ratio * spacing;
+    let mut dims = [0u32; 4];
+    for a in 0..3 {
+        dims[a] = (((max[a] - min[a]) / h).ceil() as u32).max(1);
+    }
+    dims[3] = dims[0] * dims[1] * dims[2];
+    let k = kernel_consts(h);
+    let (rho0, c, nu, cfl, dt_max, fps) = (1000.0f32, 20.0f32, 1.0e-3f32, 0.4f32, 1.0e-3f32, 60.0f32);
+    let dt = dt_max.min(cfl * h / c).min(0.125 * h * h / nu);
+    let substeps = ((1.0 / fps) / dt).ceil();
+    SimParams {
+        domain_min: [min[0], min[1], min[2], 0.0],
+        domain_max: [max[0], max[1], max[2], 0.0],
+        gravity: [0.0, -9.81, 0.0, 0.0],
+        grid_dims: dims,
+        h,
+        mass: lattice_mass(rho0, spacing, h),
+        rest_density: rho0,
+        stiffness: c * c,
+        viscosity: nu,
+        surface_tension: 0.0,
+        dt: 1.0 / (fps * substeps),
+        num_particles: 0,
+        surface_threshold: 0.35,
+        restitution: 0.5,
+        poly6: k.poly6,
+        spiky_grad: k.spiky_grad,
+        visc_lap: k.visc_lap,
+        walls: u32::from(walls),
+        _pad: [0; 2],
+    }
 }

@@ -10,7 +10,7 @@ use serde::Serialize;
 use crate::error::{Result, TidalError};
 use crate::gpu::timer::GpuTimer;
 use crate::gpu::GpuContext;
-use crate::render::Renderer;
+use crate::render::FrameRenderer;
 use crate::scene::{Pass, Scene};
 use crate::sim::{SimSetup, Simulation};
 
@@ -77,7 +77,7 @@ pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32) -
     let setup = SimSetup::from_scene(&scene, ctx.max_binding())?;
     let view = crate::run::frame_view(&scene, setup.spacing)?;
     let mut sim = Simulation::new(ctx, &setup)?;
-    let renderer = Renderer::new(ctx, &sim, width, height)?;
+    let renderer = FrameRenderer::new(ctx, &sim, width, height, &view)?;
     let mut timer = GpuTimer::new(ctx);
     let warmup = 3;
     let mut wall = 0.0f64;
@@ -86,7 +86,7 @@ pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32) -
         let t0 = Instant::now();
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         sim.encode_steps(&mut enc, 1, timer.as_mut());
-        renderer.encode(ctx, &mut enc, &sim, &view, timer.as_mut());
+        renderer.encode(ctx, &mut enc, &sim, &view, timer.as_mut())?;
         if let Some(t) = timer.as_ref() {
             t.resolve(&mut enc);
         }

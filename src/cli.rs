@@ -38,6 +38,10 @@ pub struct RenderArgs {
     /// Render pass (overrides render.pass).
     #[arg(long)]
     pub pass: Option<String>,
+    /// Depth smoothing of the fluid passes: narrow-range, bilateral or curvature-flow
+    /// (overrides render.smoothing).
+    #[arg(long)]
+    pub smoothing: Option<String>,
     /// Output root folder (overrides output.dir); frames go to OUT/<scene>/<pass>/.
     #[arg(long)]
     pub out: Option<PathBuf>,

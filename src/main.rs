@@ -11,7 +11,7 @@ use tidal::error::TidalError;
 use tidal::gpu::GpuContext;
 use tidal::progress::{Command as Ctl, Event};
 use tidal::run::RenderJob;
-use tidal::scene::{Pass, Scene};
+use tidal::scene::{Pass, Scene, Smoothing};
 use tidal::tui::{ProgressMode, WatchOutcome};
 
 fn main() -> ExitCode {
@@ -122,6 +122,9 @@ fn scene_for(args: &cli::RenderArgs) -> anyhow::Result<Scene> {
     if let Some(p) = &args.pass {
         scene.render.pass = p.parse::<Pass>().map_err(|e: TidalError| e)?;
     }
+    if let Some(m) = &args.smoothing {
+        scene.render.smoothing = m.parse::<Smoothing>()?;
+    }
     if let Some(o) = &args.out {
         scene.output.dir = o.clone();
     }
@@ -143,7 +146,6 @@ fn scene_for(args: &cli::RenderArgs) -> anyhow::Result<Scene> {
 fn render(args: cli::RenderArgs) -> anyhow::Result<ExitCode> {
     let mode: ProgressMode = args.progress.parse()?;
     let scene = scene_for(&args)?;
-    tidal::run::color_mode(scene.render.pass)?;
     let mut job = RenderJob::new(scene);
     job.no_frames = args.no_frames;
     // Open the device before any terminal mode switch so driver messages cannot corrupt the TUI.

@@ -6,13 +6,13 @@ use std::time::Instant;
 
 use crossbeam_channel::{Receiver, Sender};
 
-use crate::error::{Result, TidalError};
+use crate::error::Result;
 use crate::gpu::timer::GpuTimer;
 use crate::gpu::GpuContext;
 use crate::output::png::PngSequence;
 use crate::output::{FrameSink, Image};
 use crate::progress::{Command, Event, FrameStats, Preview, RunInfo, StageTiming, Summary};
-use crate::render::{Camera, ColorMode, FrameView, Renderer};
+use crate::render::{Camera, ColorMode, FluidPass, FluidView, FrameRenderer, FrameView};
 use crate::scene::{Pass, Scene};
 use crate::sim::{SimSetup, Simulation};
 
@@ -39,17 +39,31 @@ impl RenderJob {
     }
 }
 
-/// The sphere pass colour mode for a pass, or an error for passes this renderer lacks.
-pub fn color_mode(pass: Pass) -> Result<ColorMode> {
+/// The sphere pass colour mode for a pass; None for the fluid passes.
+pub fn color_mode(pass: Pass) -> Option<ColorMode> {
     match pass {
-        Pass::Normals => Ok(ColorMode::Normals),
-        Pass::Surface => Ok(ColorMode::Surface),
-        Pass::NormalsSigned => Ok(ColorMode::NormalsSigned),
-        other => Err(TidalError::Usage(format!(
-            "render pass `{}` is not available in this build; available: normals, surface, normals-signed",
-            other.as_str()
-        ))),
+        Pass::Normals => Some(ColorMode::Normals),
+        Pass::Surface => Some(ColorMode::Surface),
+        Pass::NormalsSigned => Some(ColorMode::NormalsSigned),
+        Pass::Fluid | Pass::Depth | Pass::Thickness | Pass::SmoothedDepth | Pass::FluidNormals => None,
     }
+}
+
+/// The fluid-pass settings a scene asks for; None for the sphere passes.
+pub fn fluid_view(scene: &Scene, spacing: f32) -> Option<FluidView> {
+    let pass = FluidPass::from_pass(scene.render.pass)?;
+    let m = &scene.material;
+    let r = &scene.render;
+    Some(FluidView {
+        pass,
+        smoothing: r.smoothing,
+        iterations: r.smoothing_iterations,
+        curvature_dt: r.curvature_dt,
+        absorption: m.absorption.map(|a| a * m.absorption_strength),
+        spacing,
+        domain_min: scene.domain.min,
+        domain_max: scene.domain.max,
+    })
 }
 
 /// The frame view (camera, colouring) a scene asks for.
@@ -59,9 +73,10 @@ pub fn frame_view(scene: &Scene, spacing: f32) -> Result<FrameView> {
     let extent = (0..3).map(|a| d.max[a] - d.min[a]).fold(0.0f32, f32::max);
     Ok(FrameView {
         camera: Camera::new(eye, target, scene.camera.up, scene.camera.fov_deg, extent),
-        mode: color_mode(scene.render.pass)?,
+        mode: color_mode(scene.render.pass).unwrap_or(ColorMode::Normals),
         particle_radius: 0.5 * spacing * scene.render.particle_scale,
         background: scene.render.background,
+        fluid: fluid_view(scene, spacing),
     })
 }
 
@@ -117,7 +132,7 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
     };
     let _ = events.send(Event::Started(info));
     let mut sim = Simulation::new(ctx, &setup)?;
-    let renderer = Renderer::new(ctx, &sim, scene.render.width, scene.render.height)?;
+    let renderer = FrameRenderer::new(ctx, &sim, scene.render.width, scene.render.height, &view)?;
     let mut timer = GpuTimer::new(ctx);
     let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2).clamp(1, 8);
     let mut png = if job.no_frames { None } else { Some(PngSequence::new(pass_dir.clone(), threads)) };
@@ -151,7 +166,7 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
             if f > 0 {
                 sim.encode_steps(&mut enc, setup.substeps, timer.as_mut());
             }
-            renderer.encode(ctx, &mut enc, &sim, &view, timer.as_mut());
+            renderer.encode(ctx, &mut enc, &sim, &view, timer.as_mut())?;
             if let Some(t) = timer.as_ref() {
                 t.resolve(&mut enc);
             }

@@ -138,3 +138,28 @@ fn bad_flags_exit_2() {
         assert!(!e.contains("panicked"), "{e}");
     }
 }
+
+#[test]
+fn fluid_pass_writes_frames() {
+    let out = tempfile::tempdir().unwrap();
+    let o = tidal()
+        .args(["render", "tiny", "--pass", "fluid", "--size", "96x64", "--frames", "2", "--progress", "none", "--out"])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let files = pngs(&out.path().join("tiny/fluid"));
+    assert_eq!(files.len(), 2);
+    for f in &files {
+        assert_eq!(image::open(f).unwrap().to_rgba8().dimensions(), (96, 64));
+    }
+    let o = tidal()
+        .args(["render", "tiny", "--pass", "smoothed-depth", "--smoothing", "bilateral", "--size", "64x64", "--frames", "1", "--progress", "none", "--out"])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = tidal().args(["render", "tiny", "--smoothing", "gaussian", "--frames", "1", "--progress", "none"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("narrow-range"));
+}

@@ -47,3 +47,12 @@ fn workgroup_size_agrees() {
         }
     }
 }
+
+#[test]
+fn fluid_uniform_matches_wgsl() {
+    for name in ["depth", "thickness", "thickness_blur", "smooth_narrow", "smooth_bilateral", "curvature_flow", "fluid_normals", "shade", "background"] {
+        let s = shader::find(name).unwrap();
+        let m = validate(name, &s.expanded());
+        assert_eq!(struct_size(&m, "Fluid"), Some(std::mem::size_of::<tidal::gpu::types::FluidUniform>() as u32), "{name}");
+    }
+}

@@ -7,6 +7,12 @@ use crate::gpu::GpuContext;
 pub const PARAMS: &str = include_str!("../../shaders/common/params.wgsl");
 pub const GRID: &str = include_str!("../../shaders/common/grid.wgsl");
 pub const KERNEL: &str = include_str!("../../shaders/common/kernel.wgsl");
+/// The fluid renderer's uniform, helpers and environment (shaders/render/fluid_common.wgsl).
+pub const FLUID_COMMON: &str = include_str!("../../shaders/render/fluid_common.wgsl");
+/// Full-screen triangle and texture bindings of the fluid post passes.
+pub const FLUID_POST: &str = include_str!("../../shaders/render/fluid_post.wgsl");
+/// Sphere-impostor vertex stage of the fluid splat passes.
+pub const FLUID_SPLAT: &str = include_str!("../../shaders/render/fluid_splat.wgsl");
 
 /// Workgroup size of the per-particle and per-cell kernels.
 pub const WORKGROUP_SIZE: u32 = 128;
@@ -40,6 +46,15 @@ pub fn all() -> Vec<ShaderSource> {
         sim_shader!("forces", "sim/forces.wgsl", [PARAMS, GRID, KERNEL], WORKGROUP_SIZE),
         sim_shader!("integrate", "sim/integrate.wgsl", [PARAMS, GRID], WORKGROUP_SIZE),
         sim_shader!("spheres", "render/spheres.wgsl", [], WORKGROUP_SIZE),
+        sim_shader!("background", "render/background.wgsl", [FLUID_COMMON, FLUID_POST], WORKGROUP_SIZE),
+        sim_shader!("depth", "render/depth.wgsl", [FLUID_COMMON, FLUID_SPLAT], WORKGROUP_SIZE),
+        sim_shader!("thickness", "render/thickness.wgsl", [FLUID_COMMON, FLUID_SPLAT], WORKGROUP_SIZE),
+        sim_shader!("thickness_blur", "render/thickness_blur.wgsl", [FLUID_COMMON, FLUID_POST], WORKGROUP_SIZE),
+        sim_shader!("smooth_narrow", "render/smooth_narrow.wgsl", [FLUID_COMMON, FLUID_POST], WORKGROUP_SIZE),
+        sim_shader!("smooth_bilateral", "render/smooth_bilateral.wgsl", [FLUID_COMMON, FLUID_POST], WORKGROUP_SIZE),
+        sim_shader!("curvature_flow", "render/curvature_flow.wgsl", [FLUID_COMMON, FLUID_POST], WORKGROUP_SIZE),
+        sim_shader!("fluid_normals", "render/fluid_normals.wgsl", [FLUID_COMMON, FLUID_POST], WORKGROUP_SIZE),
+        sim_shader!("shade", "render/shade.wgsl", [FLUID_COMMON, FLUID_POST], WORKGROUP_SIZE),
     ]
 }
 

@@ -76,3 +76,54 @@ pub struct ViewUniform {
     pub aspect: f32,
 }
 const _: () = assert!(std::mem::size_of::<ViewUniform>() == 208);
+
+/// Camera, sizes and look of the screen-space fluid passes.
+/// WGSL twin: `Fluid` in `shaders/render/fluid_common.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct FluidUniform {
+    /// View to clip transform (column-major, right-handed, depth 0..1).
+    pub proj: [[f32; 4]; 4],
+    /// World to view transform.
+    pub view: [[f32; 4]; 4],
+    /// View to world transform.
+    pub inv_view: [[f32; 4]; 4],
+    /// Camera position, m (w unused).
+    pub eye: [f32; 4],
+    /// Direction towards the light, world space (w unused).
+    pub light_dir: [f32; 4],
+    /// Domain corners, m (w unused).
+    pub domain_min: [f32; 4],
+    pub domain_max: [f32; 4],
+    /// Beer-Lambert coefficients times strength, 1/m (w unused).
+    pub absorption: [f32; 4],
+    /// Image width and height, pixels.
+    pub size: [f32; 2],
+    /// tan(fov_y / 2).
+    pub tan_half: f32,
+    /// Width / height.
+    pub aspect: f32,
+    /// Sphere radius, m.
+    pub radius: f32,
+    /// Factor on each splat's chord so a filled lattice sums to the fluid thickness.
+    pub thickness_scale: f32,
+    /// Depth range of the filters and silhouette threshold, m.
+    pub depth_range: f32,
+    /// Largest filter radius, pixels.
+    pub max_filter_px: f32,
+    /// Filter radius / projected particle radius.
+    pub filter_scale: f32,
+    /// Dimensionless curvature-flow step.
+    pub curvature_dt: f32,
+    /// Linear depths mapped to black and white by the depth debug views, m.
+    pub view_lo: f32,
+    pub view_hi: f32,
+    /// Thickness mapped to white by the thickness debug view, m.
+    pub thick_ref: f32,
+    /// Thickness blur radius, pixels.
+    pub blur_px: f32,
+    /// What shade.wgsl writes: 0 fluid, 1 depth, 2 thickness, 3 smoothed depth, 4 normals.
+    pub mode: u32,
+    pub _pad: u32,
+}
+const _: () = assert!(std::mem::size_of::<FluidUniform>() == 336);

@@ -7,6 +7,7 @@
 //! staging buffer and unpadded on the host.
 
 pub mod camera;
+pub mod fluid;
 
 use crate::error::{Result, TidalError};
 use crate::gpu::timer::GpuTimer;
@@ -15,6 +16,7 @@ use crate::gpu::{readback, shader, uniform_buffer, GpuContext};
 use crate::output::Image;
 use crate::sim::Simulation;
 pub use camera::Camera;
+pub use fluid::{FluidPass, FluidRenderer, FluidView};
 
 pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
@@ -39,6 +41,75 @@ pub struct FrameView {
     pub particle_radius: f32,
     /// Linear RGB.
     pub background: [f32; 3],
+    /// Settings of the screen-space fluid passes; None for the sphere passes.
+    pub fluid: Option<FluidView>,
+}
+
+/// Errors unless `width` x `height` fits this device's textures.
+pub fn check_size(ctx: &GpuContext, width: u32, height: u32) -> Result<()> {
+    let max = ctx.limits.max_texture_dimension_2d;
+    if width == 0 || height == 0 || width > max || height > max {
+        return Err(TidalError::Usage(format!(
+            "image size {width}x{height} is outside this device's range 1..={max} per side"
+        )));
+    }
+    Ok(())
+}
+
+/// The renderer a frame view asks for: sphere impostors or the screen-space fluid passes.
+/// `run` and `bench` call `encode` and `read_frame` on it without caring which.
+pub enum FrameRenderer {
+    Spheres(Renderer),
+    Fluid(FluidRenderer),
+}
+
+impl FrameRenderer {
+    pub fn new(ctx: &GpuContext, sim: &Simulation, width: u32, height: u32, view: &FrameView) -> Result<FrameRenderer> {
+        check_size(ctx, width, height)?;
+        Ok(match view.fluid {
+            Some(_) => FrameRenderer::Fluid(FluidRenderer::new(ctx, sim, width, height)?),
+            None => FrameRenderer::Spheres(Renderer::new(ctx, sim, width, height)?),
+        })
+    }
+
+    /// Records the frame and its copy into the staging buffer.
+    pub fn encode(
+        &self,
+        ctx: &GpuContext,
+        enc: &mut wgpu::CommandEncoder,
+        sim: &Simulation,
+        view: &FrameView,
+        timer: Option<&mut GpuTimer>,
+    ) -> Result<()> {
+        match (self, view.fluid.as_ref()) {
+            (FrameRenderer::Spheres(r), None) => {
+                r.encode(ctx, enc, sim, view, timer);
+                Ok(())
+            }
+            (FrameRenderer::Fluid(r), Some(fv)) => {
+                r.encode(ctx, enc, sim, view, fv, timer);
+                Ok(())
+            }
+            _ => Err(TidalError::Other(
+                "internal: the frame view's pass needs the other renderer (sphere vs fluid); build the renderer from this view".into(),
+            )),
+        }
+    }
+
+    /// Maps the frame after the encoder from `encode` was submitted.
+    pub fn read_frame(&self, ctx: &GpuContext) -> Result<Image> {
+        match self {
+            FrameRenderer::Spheres(r) => r.read_frame(ctx),
+            FrameRenderer::Fluid(r) => r.read_frame(ctx),
+        }
+    }
+
+    pub fn size(&self) -> (u32, u32) {
+        match self {
+            FrameRenderer::Spheres(r) => (r.width, r.height),
+            FrameRenderer::Fluid(r) => (r.width, r.height),
+        }
+    }
 }
 
 pub struct Renderer {
@@ -54,12 +125,7 @@ pub struct Renderer {
 
 impl Renderer {
     pub fn new(ctx: &GpuContext, sim: &Simulation, width: u32, height: u32) -> Result<Renderer> {
-        let max = ctx.limits.max_texture_dimension_2d;
-        if width == 0 || height == 0 || width > max || height > max {
-            return Err(TidalError::Usage(format!(
-                "image size {width}x{height} is outside this device's range 1..={max} per side"
-            )));
-        }
+        check_size(ctx, width, height)?;
         let src = shader::find("spheres")?;
         let module = src.module(ctx)?;
         let view_buf = uniform_buffer(ctx, "tidal.view", bytemuck::bytes_of(&ViewUniform::zeroed_default()));

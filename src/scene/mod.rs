@@ -150,6 +150,46 @@ impl std::fmt::Display for Pass {
     }
 }
 
+/// How the fluid renderer smooths its depth image.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Smoothing {
+    /// Truong and Yuksel 2018: two 1D passes then a small 2D pass.
+    #[default]
+    NarrowRange,
+    /// Separable, depth-difference weighted.
+    Bilateral,
+    /// van der Laan et al. 2009, `render.smoothing_iterations` steps of `render.curvature_dt`.
+    CurvatureFlow,
+}
+
+impl Smoothing {
+    pub const ALL: [Smoothing; 3] = [Smoothing::NarrowRange, Smoothing::Bilateral, Smoothing::CurvatureFlow];
+    /// The name used in scene files and on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Smoothing::NarrowRange => "narrow-range",
+            Smoothing::Bilateral => "bilateral",
+            Smoothing::CurvatureFlow => "curvature-flow",
+        }
+    }
+}
+
+impl FromStr for Smoothing {
+    type Err = TidalError;
+    fn from_str(s: &str) -> Result<Self> {
+        Smoothing::ALL.into_iter().find(|m| m.as_str() == s).ok_or_else(|| {
+            TidalError::Usage(format!("unknown smoothing {s:?}; allowed: {}", schema::SMOOTHING_NAMES.join(", ")))
+        })
+    }
+}
+
+impl std::fmt::Display for Smoothing {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 /// `[simulation]`: resolution, time stepping and forces.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -204,11 +244,21 @@ pub struct Material {
     pub viscosity: f32,
     /// K of the paper's eq. (5), m/s^2.
     pub surface_tension: f32,
+    /// Beer-Lambert absorption per colour channel (linear RGB), 1/m (fluid pass).
+    pub absorption: [f32; 3],
+    /// Multiplier on `absorption`, dimensionless.
+    pub absorption_strength: f32,
 }
 
 impl Default for Material {
     fn default() -> Self {
-        Material { rest_density: 1000.0, viscosity: 0.002, surface_tension: 0.5 }
+        Material {
+            rest_density: 1000.0,
+            viscosity: 0.002,
+            surface_tension: 0.5,
+            absorption: [2.0, 0.6, 0.25],
+            absorption_strength: 1.0,
+        }
     }
 }
 
@@ -244,6 +294,12 @@ pub struct RenderCfg {
     pub particle_scale: f32,
     /// Linear RGB, 0..=1.
     pub background: [f32; 3],
+    /// Depth smoothing of the fluid passes.
+    pub smoothing: Smoothing,
+    /// Curvature-flow iterations.
+    pub smoothing_iterations: u32,
+    /// Curvature-flow step, dimensionless (stable up to 0.5).
+    pub curvature_dt: f32,
 }
 
 impl Default for RenderCfg {
@@ -255,6 +311,9 @@ impl Default for RenderCfg {
             surface_threshold: 0.35,
             particle_scale: 1.0,
             background: [0.08, 0.09, 0.11],
+            smoothing: Smoothing::NarrowRange,
+            smoothing_iterations: 40,
+            curvature_dt: 0.25,
         }
     }
 }
@@ -750,6 +809,14 @@ impl Scene {
         c.positive("material.rest_density", m.rest_density)?;
         c.non_negative("material.viscosity", m.viscosity)?;
         c.non_negative("material.surface_tension", m.surface_tension)?;
+        c.vec3("material.absorption", m.absorption)?;
+        if m.absorption.iter().any(|x| !(0.0..=1000.0).contains(x)) {
+            return Err(c.err(
+                "material.absorption",
+                format!("{} is out of range; each component must be in 0..=1000 (1/m)", fmt3(m.absorption)),
+            ));
+        }
+        c.range("material.absorption_strength", m.absorption_strength, 0.0, 100.0, false)?;
 
         let o = &self.output;
         if o.frames == 0 {
@@ -769,6 +836,13 @@ impl Scene {
         c.range("render.surface_threshold", r.surface_threshold, 0.0, 100.0, true)?;
         c.range("render.particle_scale", r.particle_scale, 0.0, 10.0, true)?;
         c.vec3("render.background", r.background)?;
+        if !(1..=500).contains(&r.smoothing_iterations) {
+            return Err(c.err(
+                "render.smoothing_iterations",
+                format!("{} is out of range; allowed: 1..=500", r.smoothing_iterations),
+            ));
+        }
+        c.range("render.curvature_dt", r.curvature_dt, 0.0, 0.5, true)?;
         if r.background.iter().any(|x| !(0.0..=1.0).contains(x)) {
             return Err(c.err(
                 "render.background",

@@ -45,6 +45,8 @@ pub(crate) const PASS_NAMES: &[&str] = &[
     "fluid-normals",
 ];
 
+pub(crate) const SMOOTHING_NAMES: &[&str] = &["narrow-range", "bilateral", "curvature-flow"];
+
 const TOP_KEYS: &[Key] = &[opt("name", Kind::Str), opt("description", Kind::Str)];
 const DOMAIN: &[Key] = &[req("min", Kind::Vec3), req("max", Kind::Vec3)];
 const FLUID: &[Key] = &[req("min", Kind::Vec3), req("max", Kind::Vec3), opt("velocity", Kind::Vec3)];
@@ -64,6 +66,8 @@ const MATERIAL: &[Key] = &[
     opt("rest_density", Kind::Float),
     opt("viscosity", Kind::Float),
     opt("surface_tension", Kind::Float),
+    opt("absorption", Kind::Vec3),
+    opt("absorption_strength", Kind::Float),
 ];
 const OUTPUT: &[Key] = &[opt("frames", Kind::UInt), opt("fps", Kind::Float), opt("dir", Kind::Str)];
 const RENDER: &[Key] = &[
@@ -73,6 +77,9 @@ const RENDER: &[Key] = &[
     opt("surface_threshold", Kind::Float),
     opt("particle_scale", Kind::Float),
     opt("background", Kind::Vec3),
+    opt("smoothing", Kind::Enum(SMOOTHING_NAMES)),
+    opt("smoothing_iterations", Kind::UInt),
+    opt("curvature_dt", Kind::Float),
 ];
 const CAMERA: &[Key] = &[
     opt("position", Kind::Vec3),

@@ -1,0 +1,34 @@
+// Separable bilateral filter of the fluid depth (the baseline smoothing discussed by van der
+// Laan et al. 2009, sec. 2): Gaussian in screen space times a Gaussian in depth difference;
+// samples more than the depth range away, and background pixels, get no weight. t0: depth.
+fn bilateral(p: vec2<i32>, dir: vec2<i32>) -> f32 {
+    let zc = depth0(p);
+    if (!is_fluid(zc)) {
+        return zc;
+    }
+    let r = filter_radius_px(zc);
+    let sigma = max(f32(r) * 0.5, 0.5);
+    let sigma_z = 0.5 * u.depth_range;
+    var sum = 0.0;
+    var wsum = 0.0;
+    for (var i = -r; i <= r; i++) {
+        let z = depth0(p + dir * i);
+        let dz = z - zc;
+        if (is_fluid(z) && abs(dz) <= u.depth_range) {
+            let w = exp(-f32(i * i) / (2.0 * sigma * sigma) - dz * dz / (2.0 * sigma_z * sigma_z));
+            sum += w * z;
+            wsum += w;
+        }
+    }
+    return sum / wsum;
+}
+
+@fragment
+fn fs_h(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
+    return vec4<f32>(bilateral(vec2<i32>(fc.xy), vec2<i32>(1, 0)), 0.0, 0.0, 1.0);
+}
+
+@fragment
+fn fs_v(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
+    return vec4<f32>(bilateral(vec2<i32>(fc.xy), vec2<i32>(0, 1)), 0.0, 0.0, 1.0);
+}

@@ -1,0 +1,56 @@
+// Narrow-range filter (Truong and Yuksel 2018, "A Narrow-Range Filter for Screen-Space Fluid
+// Rendering"): a Gaussian over depth where only samples within [z - range, z + range] of the
+// centre count; samples behind the range belong to another surface and are ignored, samples in
+// front are clamped to the range's near end. Background pixels are never mixed in. Applied as
+// two 1D passes (fs_h, fs_v) then a small 2D pass (fs_2d) that removes the separable passes'
+// axis-aligned streaks. t0: depth.
+fn accumulate(zc: f32, z: f32, w: f32, acc: vec2<f32>) -> vec2<f32> {
+    if (!is_fluid(z) || z > zc + u.depth_range) {
+        return acc;
+    }
+    return acc + vec2<f32>(w * max(z, zc - u.depth_range), w);
+}
+
+fn narrow_1d(p: vec2<i32>, dir: vec2<i32>) -> f32 {
+    let zc = depth0(p);
+    if (!is_fluid(zc)) {
+        return zc;
+    }
+    let r = filter_radius_px(zc);
+    let sigma = max(f32(r) * 0.5, 0.5);
+    var acc = vec2<f32>(0.0);
+    for (var i = -r; i <= r; i++) {
+        let w = exp(-f32(i * i) / (2.0 * sigma * sigma));
+        acc = accumulate(zc, depth0(p + dir * i), w, acc);
+    }
+    return acc.x / acc.y;
+}
+
+@fragment
+fn fs_h(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
+    return vec4<f32>(narrow_1d(vec2<i32>(fc.xy), vec2<i32>(1, 0)), 0.0, 0.0, 1.0);
+}
+
+@fragment
+fn fs_v(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
+    return vec4<f32>(narrow_1d(vec2<i32>(fc.xy), vec2<i32>(0, 1)), 0.0, 0.0, 1.0);
+}
+
+@fragment
+fn fs_2d(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
+    let p = vec2<i32>(fc.xy);
+    let zc = depth0(p);
+    if (!is_fluid(zc)) {
+        return vec4<f32>(zc, 0.0, 0.0, 1.0);
+    }
+    let r = clamp(filter_radius_px(zc) / 4, 1, 4);
+    let sigma = max(f32(r) * 0.5, 0.5);
+    var acc = vec2<f32>(0.0);
+    for (var j = -r; j <= r; j++) {
+        for (var i = -r; i <= r; i++) {
+            let w = exp(-f32(i * i + j * j) / (2.0 * sigma * sigma));
+            acc = accumulate(zc, depth0(p + vec2<i32>(i, j)), w, acc);
+        }
+    }
+    return vec4<f32>(acc.x / acc.y, 0.0, 0.0, 1.0);
+}

@@ -143,7 +143,7 @@ fn every_smoothing_smooths_without_bleeding() {
 #[test]
 fn normals_of_a_flat_slab_seen_from_above_point_up() {
     let ctx = ctx();
-    let cam = "[camera]\nposition = [0.5, 2.0, 0.5]\ntarget = [0.5, 0.35, 0.5]\nup = [0.0, 0.0, -1.0]\n";
+    let cam = "particle_scale = 1.6\n[camera]\nposition = [0.5, 2.0, 0.5]\ntarget = [0.5, 0.35, 0.5]\nup = [0.0, 0.0, -1.0]\n";
     let s = scene(([0.1, 0.3, 0.1], [0.9, 0.4, 0.9]), 0.05, "fluid-normals", cam);
     let (sim, view) = sim_for(&ctx, &s, None);
     let (r, img) = render(&ctx, &sim, &view, 96, 96);

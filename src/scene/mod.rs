@@ -256,7 +256,7 @@ impl Default for Material {
             rest_density: 1000.0,
             viscosity: 0.002,
             surface_tension: 0.5,
-            absorption: [2.0, 0.6, 0.25],
+            absorption: [3.0, 1.0, 0.45],
             absorption_strength: 1.0,
         }
     }

@@ -229,3 +229,25 @@ fn renders_a_few_particles_at_4k() {
     assert_eq!((img.width, img.height), (3840, 2160));
     assert_eq!(img.rgba.len(), 3840 * 2160 * 4);
 }
+
+#[test]
+fn fluid_scene_keys_have_defaults_and_checked_ranges() {
+    let s = Scene::load("tiny", &[]).unwrap();
+    assert_eq!(s.render.smoothing, Smoothing::NarrowRange);
+    assert_eq!(s.render.smoothing_iterations, 40);
+    assert_eq!(s.render.curvature_dt, 0.25);
+    assert_eq!(s.material.absorption, [3.0, 1.0, 0.45]);
+    assert_eq!(s.material.absorption_strength, 1.0);
+    let s = Scene::load("tiny", &["render.smoothing=curvature-flow".into(), "render.smoothing_iterations=7".into()]).unwrap();
+    assert_eq!((s.render.smoothing, s.render.smoothing_iterations), (Smoothing::CurvatureFlow, 7));
+    for (set, field) in [
+        ("render.smoothing=gauss", "render.smoothing"),
+        ("render.smoothing_iterations=0", "render.smoothing_iterations"),
+        ("render.curvature_dt=0.6", "render.curvature_dt"),
+        ("material.absorption=[1,-1,0]", "material.absorption"),
+        ("material.absorption_strength=-1", "material.absorption_strength"),
+    ] {
+        let e = Scene::load("tiny", &[set.to_string()]).unwrap_err().to_string();
+        assert!(e.contains(field) && e.contains("--set"), "{set}: {e}");
+    }
+}

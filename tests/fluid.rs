@@ -236,7 +236,7 @@ fn fluid_scene_keys_have_defaults_and_checked_ranges() {
     assert_eq!(s.render.smoothing, Smoothing::NarrowRange);
     assert_eq!(s.render.smoothing_iterations, 40);
     assert_eq!(s.render.curvature_dt, 0.25);
-    assert_eq!(s.material.absorption, [3.0, 1.0, 0.45]);
+    assert_eq!(s.material.absorption, [8.0, 3.0, 1.2]);
     assert_eq!(s.material.absorption_strength, 1.0);
     let s = Scene::load("tiny", &["render.smoothing=curvature-flow".into(), "render.smoothing_iterations=7".into()]).unwrap();
     assert_eq!((s.render.smoothing, s.render.smoothing_iterations), (Smoothing::CurvatureFlow, 7));

@@ -16,7 +16,7 @@ use std::path::PathBuf;
 
 use common::*;
 use tidal::compare::golden_check;
-use tidal::render::Renderer;
+use tidal::render::FrameRenderer;
 use tidal::scene::{Pass, Scene};
 use tidal::sim::{SimSetup, Simulation};
 
@@ -29,9 +29,9 @@ fn golden_dir() -> PathBuf {
 
 fn render(ctx: &tidal::gpu::GpuContext, scene: &Scene, sim: &Simulation, spacing: f32) -> image::RgbaImage {
     let view = tidal::run::frame_view(scene, spacing).unwrap();
-    let r = Renderer::new(ctx, sim, scene.render.width, scene.render.height).unwrap();
+    let r = FrameRenderer::new(ctx, sim, scene.render.width, scene.render.height, &view).unwrap();
     let mut enc = ctx.device.create_command_encoder(&Default::default());
-    r.encode(ctx, &mut enc, sim, &view, None);
+    r.encode(ctx, &mut enc, sim, &view, None).unwrap();
     ctx.queue.submit([enc.finish()]);
     let img = r.read_frame(ctx).unwrap();
     image::RgbaImage::from_raw(img.width, img.height, img.rgba).unwrap()
@@ -63,7 +63,16 @@ fn goldens_from_fixed_particles() {
     let vel = vec![[0.0f32; 4]; pos.len()];
     let sim = Simulation::new(&ctx, &setup(&c, pos, vel)).unwrap();
     let mut failures = Vec::new();
-    for pass in [Pass::Normals, Pass::Surface, Pass::NormalsSigned] {
+    for pass in [
+        Pass::Normals,
+        Pass::Surface,
+        Pass::NormalsSigned,
+        Pass::Fluid,
+        Pass::Depth,
+        Pass::Thickness,
+        Pass::SmoothedDepth,
+        Pass::FluidNormals,
+    ] {
         let scene = fixed_scene(pass);
         let img = render(&ctx, &scene, &sim, s);
         if let Err(e) = golden_check(&format!("fixed_{}", pass.as_str()), &img, &golden_dir(), MEAN_LIMIT, P99_LIMIT) {
@@ -77,6 +86,7 @@ fn goldens_from_fixed_particles() {
 fn goldens_from_simulated_frames() {
     let ctx = ctx();
     let scene = fixed_scene(Pass::Normals);
+    let fluid = fixed_scene(Pass::Fluid);
     let setup = SimSetup::from_scene(&scene, ctx.max_binding()).unwrap();
     let mut sim = Simulation::new(&ctx, &setup).unwrap();
     let mut failures = Vec::new();
@@ -84,9 +94,11 @@ fn goldens_from_simulated_frames() {
         if frame > 0 {
             sim.advance(&ctx, setup.substeps * 3).unwrap();
         }
-        let img = render(&ctx, &scene, &sim, setup.spacing);
-        if let Err(e) = golden_check(&format!("tiny_normals_{frame}"), &img, &golden_dir(), MEAN_LIMIT, P99_LIMIT) {
-            failures.push(e.to_string());
+        for (s, name) in [(&scene, "normals"), (&fluid, "fluid")] {
+            let img = render(&ctx, s, &sim, setup.spacing);
+            if let Err(e) = golden_check(&format!("tiny_{name}_{frame}"), &img, &golden_dir(), MEAN_LIMIT, P99_LIMIT) {
+                failures.push(e.to_string());
+            }
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));

@@ -63,8 +63,8 @@ fn every_builtin_loads_validates_and_samples_inside_its_blocks() {
 fn builtin_specifics() {
     let cube = builtin("cube_drop");
     assert_eq!(cube.simulation.particles, Some(65536));
-    assert_eq!(cube.render.pass, Pass::Normals);
-    assert_eq!(builtin("dam_break").render.pass, Pass::Surface);
+    assert_eq!(cube.render.pass, Pass::Fluid);
+    assert_eq!(builtin("dam_break").render.pass, Pass::Fluid);
     assert_eq!(builtin("dam_break").particle_count(), 65536);
     assert!(builtin("tiny").particle_count() <= 2000);
     assert_eq!(builtin("tiny").output.frames, 4);
@@ -307,7 +307,7 @@ fn defaults_and_camera() {
     assert_eq!(s.material.rest_density, 1000.0);
     assert_eq!(s.output.frames, 60);
     assert_eq!(s.output.dir, PathBuf::from("out"));
-    assert_eq!((s.render.width, s.render.height, s.render.pass), (256, 256, Pass::Normals));
+    assert_eq!((s.render.width, s.render.height, s.render.pass), (256, 256, Pass::Fluid));
     assert_eq!(s.camera.up, [0.0, 1.0, 0.0]);
     let (eye, target) = s.camera.resolved(&s.domain);
     assert_eq!(target, [0.5, 1.0, 0.5]);

@@ -4,6 +4,9 @@
 // specular highlight, over the background image. Also writes the debug views.
 // t0: normals (world, w = fluid), t1: smoothed depth, t2: thickness, t3: background (linear),
 // t4: raw depth. u.mode: 0 fluid, 1 depth, 2 thickness, 3 smoothed depth, 4 normals.
+// Screen-space displacement of the refracted background per metre of thickness.
+const REFRACTION: f32 = 0.08;
+
 fn grey_depth(d: f32) -> vec4<f32> {
     if (!is_fluid(d)) {
         return vec4<f32>(1.0);
@@ -48,10 +51,10 @@ fn fs_main(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
     let cos_v = clamp(dot(n, v), 0.0, 1.0);
     let fresnel = 0.02 + 0.98 * pow(1.0 - cos_v, 5.0);
     let reflected = sky(reflect(ray, n));
-    // Refraction: look up the background displaced along the view-space normal by half the
-    // thickness, projected at this depth.
+    // Refraction: look up the background displaced along the view-space normal by a small
+    // fraction of the thickness (a thin-lens approximation), projected at this depth.
     let n_view = (u.view * vec4<f32>(n, 0.0)).xyz;
-    let offset = vec2<f32>(n_view.x, -n_view.y) * 0.5 * t * px_per_m(d);
+    let offset = vec2<f32>(n_view.x, -n_view.y) * REFRACTION * t * px_per_m(d);
     let q = vec2<i32>(round(fc.xy + offset));
     let transmit = exp(-u.absorption.rgb * t);
     let refracted = load3(q).rgb * transmit;

@@ -256,7 +256,7 @@ impl Default for Material {
             rest_density: 1000.0,
             viscosity: 0.002,
             surface_tension: 0.5,
-            absorption: [3.0, 1.0, 0.45],
+            absorption: [8.0, 3.0, 1.2],
             absorption_strength: 1.0,
         }
     }
@@ -332,7 +332,7 @@ impl Default for RenderCfg {
         RenderCfg {
             width: 256,
             height: 256,
-            pass: Pass::Normals,
+            pass: Pass::Fluid,
             surface_threshold: 0.35,
             particle_scale: 1.0,
             background: [0.08, 0.09, 0.11],

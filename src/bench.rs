@@ -26,6 +26,8 @@ pub struct BenchOptions {
     pub height: u32,
     pub json: Option<PathBuf>,
     pub chart: Option<PathBuf>,
+    /// The render pass timed with each frame (the paper timed its normal visualisation).
+    pub pass: Pass,
 }
 
 #[derive(Clone, Debug, Serialize, serde::Deserialize)]
@@ -56,6 +58,8 @@ pub struct BenchReport {
     pub adapter: String,
     pub backend: String,
     pub what: String,
+    #[serde(default)]
+    pub pass: String,
     pub width: u32,
     pub height: u32,
     pub frames: u32,
@@ -63,20 +67,20 @@ pub struct BenchReport {
 }
 
 /// The cube_drop scene at `n` particles (a paper-like falling cube).
-fn bench_scene(n: u32, width: u32, height: u32) -> Result<Scene> {
+fn bench_scene(n: u32, width: u32, height: u32, pass: Pass) -> Result<Scene> {
     let mut scene = Scene::load("cube_drop", &[])?;
     scene.set_particle_target(n);
     scene.render.width = width;
     scene.render.height = height;
-    scene.render.pass = Pass::Normals;
+    scene.render.pass = pass;
     scene.validate()?;
     Ok(scene)
 }
 
 /// Times `frames` frames of one step + render at `n` particles after a short warm-up, with
 /// GPU-only or hybrid hashing (cell ids from the CPU while the GPU renders, paper Figure 5).
-pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32, mode: Mode) -> Result<SizeResult> {
-    let scene = bench_scene(n, width, height)?;
+pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32, mode: Mode, pass: Pass) -> Result<SizeResult> {
+    let scene = bench_scene(n, width, height, pass)?;
     let setup = SimSetup::from_scene(&scene, ctx.max_binding())?;
     let view = crate::run::frame_view(&scene, setup.spacing)?;
     let mut sim = Simulation::new(ctx, &setup)?;
@@ -150,8 +154,8 @@ pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32, m
 /// Fixed-width table of the results.
 pub fn table(report: &BenchReport) -> String {
     let mut s = format!(
-        "tidal bench {} on {} ({}), {}x{}, {} frames per size\n",
-        report.what, report.adapter, report.backend, report.width, report.height, report.frames
+        "tidal bench {} on {} ({}), {} pass at {}x{}, {} frames per size\n",
+        report.what, report.adapter, report.backend, report.pass, report.width, report.height, report.frames
     );
     s.push_str(&format!(
         "{:>10} {:>7} {:>10} {:>8} {:>12} {:>12}\n",
@@ -268,7 +272,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
     let mut results = Vec::new();
     for n in sizes {
         for &m in modes {
-            let r = measure(&ctx, n, opts.frames, opts.width, opts.height, m)?;
+            let r = measure(&ctx, n, opts.frames, opts.width, opts.height, m, opts.pass)?;
             eprintln!("bench: {} particles, {}: {:.3} ms per frame", r.particles, r.mode, r.frame_ms);
             results.push(r);
         }
@@ -277,6 +281,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
         adapter: ctx.info.name.clone(),
         backend: format!("{:?}", ctx.info.backend),
         what: opts.what.clone(),
+        pass: opts.pass.as_str().to_string(),
         width: opts.width,
         height: opts.height,
         frames: opts.frames,
@@ -295,5 +300,5 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
 }
 
 fn empty_report() -> BenchReport {
-    BenchReport { adapter: String::new(), backend: String::new(), what: "plot".into(), width: 0, height: 0, frames: 0, results: Vec::new() }
+    BenchReport { adapter: String::new(), backend: String::new(), what: "plot".into(), pass: String::new(), width: 0, height: 0, frames: 0, results: Vec::new() }
 }

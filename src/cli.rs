@@ -131,6 +131,9 @@ pub struct BenchArgs {
     /// Write a PNG chart of the results to this file.
     #[arg(long)]
     pub chart: Option<PathBuf>,
+    /// Render pass timed with each frame (normals, as the paper timed, or fluid, ...).
+    #[arg(long, default_value = "normals")]
+    pub pass: String,
 }
 
 /// Parses `WxH`.
@@ -159,6 +162,7 @@ impl BenchArgs {
             height,
             json: self.json,
             chart: self.chart,
+            pass: self.pass.parse().map_err(|e: tidal::error::TidalError| e.to_string())?,
         })
     }
 }

@@ -23,8 +23,19 @@ use tidal::sim::{SimSetup, Simulation};
 const MEAN_LIMIT: f32 = 0.02;
 const P99_LIMIT: f32 = 0.5;
 
+/// `TIDAL_GOLDEN_DIR` points a prebuilt test binary at the goldens on another machine.
 fn golden_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden")
+    std::env::var_os("TIDAL_GOLDEN_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden"))
+}
+
+/// Checks one image and prints its numbers, so cross-device runs report the measured error.
+fn check(name: &str, img: &image::RgbaImage, failures: &mut Vec<String>) {
+    match golden_check(name, img, &golden_dir(), MEAN_LIMIT, P99_LIMIT) {
+        Ok(d) => eprintln!("golden {name}: FLIP mean {:.5} p99 {:.5} max {:.5}", d.mean, d.p99, d.max),
+        Err(e) => failures.push(e.to_string()),
+    }
 }
 
 fn render(ctx: &tidal::gpu::GpuContext, scene: &Scene, sim: &Simulation, spacing: f32) -> image::RgbaImage {
@@ -75,9 +86,7 @@ fn goldens_from_fixed_particles() {
     ] {
         let scene = fixed_scene(pass);
         let img = render(&ctx, &scene, &sim, s);
-        if let Err(e) = golden_check(&format!("fixed_{}", pass.as_str()), &img, &golden_dir(), MEAN_LIMIT, P99_LIMIT) {
-            failures.push(e.to_string());
-        }
+        check(&format!("fixed_{}", pass.as_str()), &img, &mut failures);
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
@@ -96,9 +105,7 @@ fn goldens_from_simulated_frames() {
         }
         for (s, name) in [(&scene, "normals"), (&fluid, "fluid")] {
             let img = render(&ctx, s, &sim, setup.spacing);
-            if let Err(e) = golden_check(&format!("tiny_{name}_{frame}"), &img, &golden_dir(), MEAN_LIMIT, P99_LIMIT) {
-                failures.push(e.to_string());
-            }
+            check(&format!("tiny_{name}_{frame}"), &img, &mut failures);
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));

@@ -60,14 +60,14 @@ pub fn check_size(ctx: &GpuContext, width: u32, height: u32) -> Result<()> {
 /// `run` and `bench` call `encode` and `read_frame` on it without caring which.
 pub enum FrameRenderer {
     Spheres(Renderer),
-    Fluid(FluidRenderer),
+    Fluid(Box<FluidRenderer>),
 }
 
 impl FrameRenderer {
     pub fn new(ctx: &GpuContext, sim: &Simulation, width: u32, height: u32, view: &FrameView) -> Result<FrameRenderer> {
         check_size(ctx, width, height)?;
         Ok(match view.fluid {
-            Some(_) => FrameRenderer::Fluid(FluidRenderer::new(ctx, sim, width, height)?),
+            Some(_) => FrameRenderer::Fluid(Box::new(FluidRenderer::new(ctx, sim, width, height)?)),
             None => FrameRenderer::Spheres(Renderer::new(ctx, sim, width, height)?),
         })
     }

@@ -158,7 +158,7 @@ impl Simulation {
         self.encode_stage(enc, Stage::Density, timer.as_deref_mut());
         self.encode_stage(enc, Stage::Normals, timer.as_deref_mut());
         self.encode_stage(enc, Stage::Forces, timer.as_deref_mut());
-        self.encode_stage(enc, Stage::Integrate, timer.as_deref_mut());
+        self.encode_stage(enc, Stage::Integrate, timer);
     }
 
     /// Records cells through normals on the current state and copies the sorted state back,

@@ -74,8 +74,14 @@ pub struct ViewUniform {
     pub proj_scale_y: f32,
     /// Image width / height.
     pub aspect: f32,
+    /// Image size, pixels.
+    pub width: u32,
+    pub height: u32,
+    /// Near clip distance, m: spheres closer than this are not drawn.
+    pub near: f32,
+    pub num_particles: u32,
 }
-const _: () = assert!(std::mem::size_of::<ViewUniform>() == 208);
+const _: () = assert!(std::mem::size_of::<ViewUniform>() == 224);
 
 /// Camera, sizes and look of the screen-space fluid passes.
 /// WGSL twin: `Fluid` in `shaders/render/fluid_common.wgsl`.

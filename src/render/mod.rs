@@ -1,10 +1,13 @@
 //! Offscreen rendering of the simulation's particle buffers (never copied to the host).
 //!
-//! How it works: one render pass draws every particle as a camera-facing quad (6 vertices per
-//! instance, positions pulled from the storage buffer); the fragment shader turns the quad
-//! into a lit sphere with a correct depth (`frag_depth`) against a Depth32Float buffer and
-//! colours it by the selected visualisation. The colour target is copied into a row-padded
-//! staging buffer and unpadded on the host.
+//! How it works (sphere passes): compute splatting. One thread per particle walks the pixels
+//! of its sphere's screen footprint and keeps the nearest depth per pixel in an atomic depth
+//! buffer (max of inverted depth bits, so the result does not depend on the order the atomics
+//! land); a second walk records which particle owns each pixel (smallest index on ties); a
+//! per-pixel pass lights the sphere and colours it by the selected visualisation into packed
+//! RGBA8 (sRGB), copied straight into the staging buffer. Tiny, numerous spheres are cheaper
+//! this way than as rasterised quads: the work is per covered pixel, not per primitive.
+//! The fluid passes (`fluid`) rasterise their own impostors.
 
 pub mod camera;
 pub mod fluid;
@@ -12,7 +15,7 @@ pub mod fluid;
 use crate::error::{Result, TidalError};
 use crate::gpu::timer::GpuTimer;
 use crate::gpu::types::ViewUniform;
-use crate::gpu::{readback, shader, uniform_buffer, GpuContext};
+use crate::gpu::{readback, shader, storage_buffer, uniform_buffer, GpuContext, Kernel};
 use crate::output::Image;
 use crate::sim::Simulation;
 pub use camera::Camera;
@@ -115,97 +118,83 @@ impl FrameRenderer {
 pub struct Renderer {
     pub width: u32,
     pub height: u32,
-    pipeline: wgpu::RenderPipeline,
-    bind_group: wgpu::BindGroup,
     view_buf: wgpu::Buffer,
-    color: wgpu::Texture,
-    depth: wgpu::Texture,
+    depth_key: wgpu::Buffer,
+    index_key: wgpu::Buffer,
+    color: wgpu::Buffer,
     staging: wgpu::Buffer,
+    splat_depth: Kernel,
+    splat_index: Kernel,
+    resolve: Kernel,
+    max_dim: u32,
 }
 
 impl Renderer {
     pub fn new(ctx: &GpuContext, sim: &Simulation, width: u32, height: u32) -> Result<Renderer> {
         check_size(ctx, width, height)?;
+        let pixels = width as u64 * height as u64;
+        if pixels * 4 > ctx.max_binding() {
+            return Err(TidalError::Usage(format!(
+                "image size {width}x{height} needs {} bytes per frame buffer, more than this device's {} byte limit",
+                pixels * 4,
+                ctx.max_binding()
+            )));
+        }
         let src = shader::find("spheres")?;
         let module = src.module(ctx)?;
         let view_buf = uniform_buffer(ctx, "tidal.view", bytemuck::bytes_of(&ViewUniform::zeroed_default()));
-        let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let pipeline = ctx.device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("tidal.spheres"),
-            layout: None,
-            vertex: wgpu::VertexState {
-                module: &module,
-                entry_point: Some("vs_main"),
-                compilation_options: Default::default(),
-                buffers: &[],
-            },
-            primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, ..Default::default() },
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: DEPTH_FORMAT,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &module,
-                entry_point: Some("fs_main"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format: COLOR_FORMAT,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        let depth_key = storage_buffer(ctx, "tidal.spheres.depth", pixels * 4);
+        let index_key = storage_buffer(ctx, "tidal.spheres.index", pixels * 4);
+        let color = storage_buffer(ctx, "tidal.spheres.color", pixels * 4);
         let b = &sim.buffers;
-        let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("tidal.spheres"),
-            layout: &pipeline.get_bind_group_layout(0),
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: view_buf.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: b.pos.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 2, resource: b.normal.as_entire_binding() },
-            ],
-        });
-        if let Some(e) = pollster::block_on(scope.pop()) {
-            return Err(TidalError::Shader { name: "spheres".into(), msg: e.to_string() });
-        }
-        let size = wgpu::Extent3d { width, height, depth_or_array_layers: 1 };
-        let color = ctx.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("tidal.color"),
-            size,
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: COLOR_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-            view_formats: &[],
-        });
-        let depth = ctx.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("tidal.depth"),
-            size,
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: DEPTH_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-            view_formats: &[],
-        });
+        let wg = src.workgroup_size;
+        let splat_depth = Kernel::new(
+            ctx,
+            &module,
+            "tidal.spheres.splat_depth",
+            "splat_depth",
+            wg,
+            &[(0, &view_buf), (1, &b.pos), (3, &depth_key)],
+        )?;
+        let splat_index = Kernel::new(
+            ctx,
+            &module,
+            "tidal.spheres.splat_index",
+            "splat_index",
+            wg,
+            &[(0, &view_buf), (1, &b.pos), (3, &depth_key), (4, &index_key)],
+        )?;
+        let resolve = Kernel::new(
+            ctx,
+            &module,
+            "tidal.spheres.resolve",
+            "resolve",
+            wg,
+            &[(0, &view_buf), (1, &b.pos), (2, &b.normal), (4, &index_key), (5, &color)],
+        )?;
         let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("tidal.frame.staging"),
-            size: readback::padded_bytes_per_row(width, 4) as u64 * height as u64,
+            size: pixels * 4,
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        Ok(Renderer { width, height, pipeline, bind_group, view_buf, color, depth, staging })
+        Ok(Renderer {
+            width,
+            height,
+            view_buf,
+            depth_key,
+            index_key,
+            color,
+            staging,
+            splat_depth,
+            splat_index,
+            resolve,
+            max_dim: ctx.limits.max_compute_workgroups_per_dimension,
+        })
     }
 
     /// The uniform for `view` at this renderer's size.
-    pub fn view_uniform(&self, view: &FrameView) -> ViewUniform {
+    pub fn view_uniform(&self, view: &FrameView, num_particles: u32) -> ViewUniform {
         let aspect = self.width as f32 / self.height as f32;
         let light = glam::Vec3::new(0.4, 1.0, 0.6).normalize();
         let bg = view.background;
@@ -220,10 +209,15 @@ impl Renderer {
             mode: view.mode as u32,
             proj_scale_y: 2.0 * (view.camera.fov_deg.to_radians() * 0.5).tan(),
             aspect,
+            width: self.width,
+            height: self.height,
+            near: view.camera.near,
+            num_particles,
         }
     }
 
-    /// Records the sphere pass and the copy of the frame into the staging buffer.
+    /// Records the sphere pass (as one timed compute pass) and the copy of the frame into the
+    /// staging buffer.
     pub fn encode(
         &self,
         ctx: &GpuContext,
@@ -232,53 +226,20 @@ impl Renderer {
         view: &FrameView,
         timer: Option<&mut GpuTimer>,
     ) {
-        ctx.queue.write_buffer(&self.view_buf, 0, bytemuck::bytes_of(&self.view_uniform(view)));
-        let color_view = self.color.create_view(&Default::default());
-        let depth_view = self.depth.create_view(&Default::default());
-        let bg = view.background;
+        let n = sim.num_particles();
+        ctx.queue.write_buffer(&self.view_buf, 0, bytemuck::bytes_of(&self.view_uniform(view, n)));
+        enc.clear_buffer(&self.depth_key, 0, None);
+        enc.clear_buffer(&self.index_key, 0, None);
         {
-            let timestamp_writes = timer.and_then(|t| t.render_writes("spheres"));
-            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("spheres"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &color_view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color { r: bg[0] as f64, g: bg[1] as f64, b: bg[2] as f64, a: 1.0 }),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &depth_view,
-                    depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }),
-                    stencil_ops: None,
-                }),
-                timestamp_writes,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            pass.set_pipeline(&self.pipeline);
-            pass.set_bind_group(0, &self.bind_group, &[]);
-            pass.draw(0..6, 0..sim.num_particles());
+            let timestamp_writes = timer.and_then(|t| t.compute_writes("spheres"));
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("spheres"), timestamp_writes });
+            self.splat_depth.dispatch(&mut pass, n, self.max_dim);
+            self.splat_index.dispatch(&mut pass, n, self.max_dim);
+            pass.set_pipeline(&self.resolve.pipeline);
+            pass.set_bind_group(0, &self.resolve.bind_group, &[]);
+            pass.dispatch_workgroups(self.width.div_ceil(8), self.height.div_ceil(8), 1);
         }
-        enc.copy_texture_to_buffer(
-            wgpu::TexelCopyTextureInfo {
-                texture: &self.color,
-                mip_level: 0,
-                origin: wgpu::Origin3d::ZERO,
-                aspect: wgpu::TextureAspect::All,
-            },
-            wgpu::TexelCopyBufferInfo {
-                buffer: &self.staging,
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(readback::padded_bytes_per_row(self.width, 4)),
-                    rows_per_image: Some(self.height),
-                },
-            },
-            wgpu::Extent3d { width: self.width, height: self.height, depth_or_array_layers: 1 },
-        );
+        enc.copy_buffer_to_buffer(&self.color, 0, &self.staging, 0, self.width as u64 * self.height as u64 * 4);
     }
 
     /// Maps the staging buffer after the encoder from `encode` was submitted.
@@ -286,7 +247,7 @@ impl Renderer {
         readback::map_blocking(ctx, &self.staging)?;
         let rgba = {
             let data = self.staging.slice(..).get_mapped_range().map_err(|e| TidalError::Device(format!("mapped range: {e}")))?;
-            readback::unpad_rows(&data, self.width, self.height, 4)
+            data.to_vec()
         };
         self.staging.unmap();
         Ok(Image { width: self.width, height: self.height, rgba })

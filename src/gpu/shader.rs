@@ -15,8 +15,21 @@ pub const FLUID_POST: &str = include_str!("../../shaders/render/fluid_post.wgsl"
 /// Sphere-impostor vertex stage of the fluid splat passes.
 pub const FLUID_SPLAT: &str = include_str!("../../shaders/render/fluid_splat.wgsl");
 
-/// Workgroup size of the per-particle and per-cell kernels.
+/// Default workgroup size of the per-particle and per-cell kernels.
 pub const WORKGROUP_SIZE: u32 = 128;
+
+/// The per-particle workgroup size in use: `TIDAL_WORKGROUP_SIZE` (32, 64, 128 or 256, a
+/// tuning knob for `tidal bench`) or `WORKGROUP_SIZE`. Results do not depend on it.
+pub fn workgroup_size() -> u32 {
+    static WG: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
+    *WG.get_or_init(|| {
+        std::env::var("TIDAL_WORKGROUP_SIZE")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .filter(|v| [32, 64, 128, 256].contains(v))
+            .unwrap_or(WORKGROUP_SIZE)
+    })
+}
 /// Workgroup size (elements per block) of the prefix sum.
 pub const SCAN_WORKGROUP_SIZE: u32 = 256;
 
@@ -37,25 +50,25 @@ macro_rules! sim_shader {
 /// Every shader tidal builds; `tests/shaders.rs` validates each expanded source with naga.
 pub fn all() -> Vec<ShaderSource> {
     vec![
-        sim_shader!("cells", "sim/cells.wgsl", [PARAMS, GRID], WORKGROUP_SIZE),
-        sim_shader!("sort", "sim/sort.wgsl", [PARAMS, GRID], WORKGROUP_SIZE),
+        sim_shader!("cells", "sim/cells.wgsl", [PARAMS, GRID], workgroup_size()),
+        sim_shader!("sort", "sim/sort.wgsl", [PARAMS, GRID], workgroup_size()),
         sim_shader!("scan", "sim/scan.wgsl", [], SCAN_WORKGROUP_SIZE),
         sim_shader!("scan_add", "sim/scan_add.wgsl", [], SCAN_WORKGROUP_SIZE),
-        sim_shader!("ranges", "sim/ranges.wgsl", [PARAMS, GRID], WORKGROUP_SIZE),
-        sim_shader!("density", "sim/density.wgsl", [PARAMS, GRID, KERNEL, NEIGHBOURS], WORKGROUP_SIZE),
-        sim_shader!("normals", "sim/normals.wgsl", [PARAMS, GRID, KERNEL, NEIGHBOURS], WORKGROUP_SIZE),
-        sim_shader!("forces", "sim/forces.wgsl", [PARAMS, GRID, KERNEL, NEIGHBOURS], WORKGROUP_SIZE),
-        sim_shader!("integrate", "sim/integrate.wgsl", [PARAMS, GRID], WORKGROUP_SIZE),
-        sim_shader!("spheres", "render/spheres.wgsl", [], WORKGROUP_SIZE),
-        sim_shader!("background", "render/background.wgsl", [FLUID_COMMON, FLUID_POST], WORKGROUP_SIZE),
-        sim_shader!("depth", "render/depth.wgsl", [FLUID_COMMON, FLUID_SPLAT], WORKGROUP_SIZE),
-        sim_shader!("thickness", "render/thickness.wgsl", [FLUID_COMMON, FLUID_SPLAT], WORKGROUP_SIZE),
-        sim_shader!("thickness_blur", "render/thickness_blur.wgsl", [FLUID_COMMON, FLUID_POST], WORKGROUP_SIZE),
-        sim_shader!("smooth_narrow", "render/smooth_narrow.wgsl", [FLUID_COMMON, FLUID_POST], WORKGROUP_SIZE),
-        sim_shader!("smooth_bilateral", "render/smooth_bilateral.wgsl", [FLUID_COMMON, FLUID_POST], WORKGROUP_SIZE),
-        sim_shader!("curvature_flow", "render/curvature_flow.wgsl", [FLUID_COMMON, FLUID_POST], WORKGROUP_SIZE),
-        sim_shader!("fluid_normals", "render/fluid_normals.wgsl", [FLUID_COMMON, FLUID_POST], WORKGROUP_SIZE),
-        sim_shader!("shade", "render/shade.wgsl", [FLUID_COMMON, FLUID_POST], WORKGROUP_SIZE),
+        sim_shader!("ranges", "sim/ranges.wgsl", [PARAMS, GRID], workgroup_size()),
+        sim_shader!("density", "sim/density.wgsl", [PARAMS, GRID, KERNEL, NEIGHBOURS], workgroup_size()),
+        sim_shader!("normals", "sim/normals.wgsl", [PARAMS, GRID, KERNEL, NEIGHBOURS], workgroup_size()),
+        sim_shader!("forces", "sim/forces.wgsl", [PARAMS, GRID, KERNEL, NEIGHBOURS], workgroup_size()),
+        sim_shader!("integrate", "sim/integrate.wgsl", [PARAMS, GRID], workgroup_size()),
+        sim_shader!("spheres", "render/spheres.wgsl", [], workgroup_size()),
+        sim_shader!("background", "render/background.wgsl", [FLUID_COMMON, FLUID_POST], workgroup_size()),
+        sim_shader!("depth", "render/depth.wgsl", [FLUID_COMMON, FLUID_SPLAT], workgroup_size()),
+        sim_shader!("thickness", "render/thickness.wgsl", [FLUID_COMMON, FLUID_SPLAT], workgroup_size()),
+        sim_shader!("thickness_blur", "render/thickness_blur.wgsl", [FLUID_COMMON, FLUID_POST], workgroup_size()),
+        sim_shader!("smooth_narrow", "render/smooth_narrow.wgsl", [FLUID_COMMON, FLUID_POST], workgroup_size()),
+        sim_shader!("smooth_bilateral", "render/smooth_bilateral.wgsl", [FLUID_COMMON, FLUID_POST], workgroup_size()),
+        sim_shader!("curvature_flow", "render/curvature_flow.wgsl", [FLUID_COMMON, FLUID_POST], workgroup_size()),
+        sim_shader!("fluid_normals", "render/fluid_normals.wgsl", [FLUID_COMMON, FLUID_POST], workgroup_size()),
+        sim_shader!("shade", "render/shade.wgsl", [FLUID_COMMON, FLUID_POST], workgroup_size()),
     ]
 }
 

@@ -289,6 +289,11 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
         }
     }
     let mut notes = hashing_notes;
+    if job.scene.output.png {
+        if let Some(n) = stale_frames_note(&pass_dir, written) {
+            notes.push(n);
+        }
+    }
     if let Some(n) = hashing.overlap_note() {
         notes.push(n);
     }
@@ -314,6 +319,23 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
         stopped_early: stopped,
         timings: totals,
         notes,
+    })
+}
+
+/// Frames numbered `written` and above left in `dir` by an earlier, longer run: named in the
+/// summary so a shorter re-run is not mistaken for a complete clip.
+fn stale_frames_note(dir: &std::path::Path, written: u32) -> Option<String> {
+    let stale = std::fs::read_dir(dir)
+        .ok()?
+        .filter_map(|e| e.ok())
+        .filter_map(|e| {
+            let name = e.file_name().into_string().ok()?;
+            name.strip_prefix("frame_")?.strip_suffix(".png")?.parse::<u32>().ok()
+        })
+        .filter(|&k| k >= written)
+        .count();
+    (stale > 0).then(|| {
+        format!("{stale} frame file(s) numbered {written:05} and above in {} are from an earlier run", dir.display())
     })
 }
 

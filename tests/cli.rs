@@ -195,3 +195,16 @@ fn fluid_pass_writes_frames() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("narrow-range"));
 }
+
+#[test]
+fn shorter_rerun_names_the_older_frames() {
+    let out = tempfile::tempdir().unwrap();
+    for frames in ["3", "1"] {
+        let o = tidal().args(["render", "tiny", "--progress", "plain", "--frames", frames, "--out"]).arg(out.path()).output().unwrap();
+        assert!(o.status.success());
+        if frames == "1" {
+            let s = String::from_utf8_lossy(&o.stdout);
+            assert!(s.contains("2 frame file(s) numbered 00001 and above") && s.contains("earlier run"), "{s}");
+        }
+    }
+}

@@ -155,3 +155,31 @@ fn whole_steps_match_cpu() {
     // After 10 steps of free fall and mild compression, rounding differences stay below a micrometre.
     assert!(d < 1e-6 * 10.0, "positions differ by {d} m after {steps} steps");
 }
+
+#[test]
+fn non_finite_values_are_caught_and_never_stored() {
+    let ctx = ctx();
+    let c = Config { spacing: 0.05, ..Default::default() };
+    let mut pos = lattice([0.3, 0.3, 0.3], [0.7, 0.7, 0.7], c.spacing);
+    let n = pos.len();
+    let vel = vec![[0.0f32; 4]; n];
+    let setup = setup(&c, pos.clone(), vel.clone());
+    let mut sim = Simulation::new(&ctx, &setup).unwrap();
+    // A velocity of 1e38 m/s overflows the viscosity sums of its neighbours to infinity in the
+    // forces stage, which stores zero instead and raises its flag.
+    let mut bad_vel = vel.clone();
+    bad_vel[n / 2] = [1.0e38, 0.0, 0.0, 0.0];
+    pos[n / 2][0] = 0.5;
+    sim.upload(&ctx, &pos, &bad_vel);
+    sim.advance(&ctx, 1).unwrap();
+    let err = sim.check_flags(&ctx, 3, 0).expect_err("the overflow is detected");
+    let msg = err.to_string();
+    assert!(msg.contains("stage `forces`") && msg.contains("frame 3"), "{msg}");
+    let st = sim.read_state(&ctx).unwrap();
+    for (i, p) in st.pos.iter().enumerate() {
+        assert!(p.iter().all(|x| x.is_finite()), "particle {i}: non-finite position {p:?} reached the buffer");
+    }
+    for d in &st.dens {
+        assert!(d[0].is_finite() && d[1].is_finite());
+    }
+}

@@ -208,3 +208,48 @@ fn shorter_rerun_names_the_older_frames() {
         }
     }
 }
+
+#[test]
+fn no_vulkan_driver_says_how_to_get_one() {
+    let o = tidal()
+        .arg("info")
+        .env("VK_DRIVER_FILES", "/nonexistent/icd.json")
+        .env("VK_ICD_FILENAMES", "/nonexistent/icd.json")
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("no GPU adapter") && e.contains("mesa-vulkan-drivers"), "{e}");
+}
+
+#[test]
+fn compare_frame_folders() {
+    let a = tempfile::tempdir().unwrap();
+    let b = tempfile::tempdir().unwrap();
+    for d in [&a, &b] {
+        let o = tidal().args(["render", "tiny", "--progress", "none", "--frames", "2", "--out"]).arg(d.path()).output().unwrap();
+        assert!(o.status.success());
+    }
+    let (fa, fb) = (a.path().join("tiny/normals"), b.path().join("tiny/normals"));
+    let o = tidal().arg("compare").arg(&fa).arg(&fb).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("2 frames, 0 failed"));
+    // Damage one frame: compare exits 1, names it, writes its difference image.
+    let f1 = fb.join("frame_00001.png");
+    let mut img = image::open(&f1).unwrap().to_rgba8();
+    for p in img.pixels_mut().take(128 * 64) {
+        *p = image::Rgba([255, 0, 255, 255]);
+    }
+    img.save(&f1).unwrap();
+    let diff = tempfile::tempdir().unwrap();
+    let o = tidal().arg("compare").arg(&fa).arg(&fb).arg("--diff").arg(diff.path()).arg("--json").output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["failed"], 1);
+    assert!(std::fs::read_dir(diff.path()).unwrap().count() == 1, "one difference image");
+    // A missing frame is an error, not a pass.
+    std::fs::remove_file(fb.join("frame_00000.png")).unwrap();
+    let o = tidal().arg("compare").arg(&fa).arg(&fb).output().unwrap();
+    assert_ne!(o.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("frame_00000"), "{}", String::from_utf8_lossy(&o.stderr));
+}

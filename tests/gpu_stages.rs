@@ -183,3 +183,19 @@ fn non_finite_values_are_caught_and_never_stored() {
         assert!(d[0].is_finite() && d[1].is_finite());
     }
 }
+
+#[test]
+fn two_runs_give_bit_identical_particle_buffers() {
+    let ctx = ctx();
+    let c = Config { spacing: 0.05, ..Default::default() };
+    let (pos, vel) = random_particles(&c, 2000, 99);
+    let mut states = Vec::new();
+    for _ in 0..2 {
+        let mut sim = Simulation::new(&ctx, &setup(&c, pos.clone(), vel.clone())).unwrap();
+        sim.advance(&ctx, 20).unwrap();
+        let st = sim.read_state(&ctx).unwrap();
+        let bits = |v: &[[f32; 4]]| v.iter().flat_map(|x| x.map(f32::to_bits)).collect::<Vec<u32>>();
+        states.push((bits(&st.pos), bits(&st.vel), bits(&st.normal), st.ids));
+    }
+    assert!(states[0] == states[1], "same input, same device: the same bits");
+}

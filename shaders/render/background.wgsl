@@ -1,6 +1,8 @@
 // The scene behind the fluid, ray-cast per pixel: the procedural sky, a checker floor at the
 // domain's floor (y = domain.min.y, brighter inside the domain's footprint) and the domain's
-// 12 box edges as anti-aliased lines (distance to each projected segment). Linear RGB.
+// 12 box edges as anti-aliased lines (distance to each projected segment). Linear RGB into
+// Rgba16Float, one compute thread per pixel.
+@group(0) @binding(6) var out_tex: texture_storage_2d<rgba16float, write>;
 fn project(w: vec3<f32>) -> vec4<f32> {
     return u.proj * (u.view * vec4<f32>(w, 1.0));
 }
@@ -35,9 +37,8 @@ fn segment_dist(px: vec2<f32>, a_w: vec3<f32>, b_w: vec3<f32>) -> f32 {
     return length(px - (pa + t * ab));
 }
 
-@fragment
-fn fs_main(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
-    let dir = normalize(to_world_dir(view_dir(fc.xy)));
+fn background(fc: vec2<f32>) -> vec4<f32> {
+    let dir = normalize(to_world_dir(view_dir(fc)));
     let eye = u.eye.xyz;
     var c = sky(dir);
     let lo = u.domain_min.xyz;
@@ -66,11 +67,19 @@ fn fs_main(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
     for (var i = 0u; i < 8u; i++) {
         for (var bit = 1u; bit < 8u; bit = bit << 1u) {
             if ((i & bit) == 0u) {
-                let dist = segment_dist(fc.xy, corner(i), corner(i | bit));
+                let dist = segment_dist(fc, corner(i), corner(i | bit));
                 line = max(line, 1.0 - smoothstep(width - 0.5, width + 0.5, dist));
             }
         }
     }
     c = mix(c, vec3<f32>(0.06, 0.07, 0.09), line);
     return vec4<f32>(c, 1.0);
+}
+
+@compute @workgroup_size(8, 8)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if (!in_image(gid)) {
+        return;
+    }
+    textureStore(out_tex, gid.xy, background(pixel_centre(gid)));
 }

@@ -7,7 +7,8 @@
 // `curvature_dt` times the pixel footprint C z, which makes curvature_dt a dimensionless step
 // (the explicit scheme is stable for curvature_dt <= 0.5). Neighbours that are background or
 // further than the depth range from the centre take the centre's depth (zero derivative), so
-// silhouettes neither move nor bleed. t0: depth.
+// silhouettes neither move nor bleed. t0: depth; out: R32Float.
+@group(0) @binding(6) var out_tex: texture_storage_2d<r32float, write>;
 var<private> zc: f32;
 var<private> pc: vec2<i32>;
 
@@ -23,9 +24,8 @@ fn big_d(zx: f32, zy: f32, z: f32, cx: f32, cy: f32) -> f32 {
     return cy * cy * zx * zx + cx * cx * zy * zy + cx * cx * cy * cy * z * z;
 }
 
-@fragment
-fn fs_main(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
-    pc = vec2<i32>(fc.xy);
+fn flow(p: vec2<i32>) -> vec4<f32> {
+    pc = p;
     zc = depth0(pc);
     if (!is_fluid(zc)) {
         return vec4<f32>(zc, 0.0, 0.0, 1.0);
@@ -52,4 +52,12 @@ fn fs_main(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
     let step = u.curvature_dt * sqrt(cx * cy) * zc;
     let z = zc - step * h;
     return vec4<f32>(clamp(z, zc - u.depth_range, zc + u.depth_range), 0.0, 0.0, 1.0);
+}
+
+@compute @workgroup_size(8, 8)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if (!in_image(gid)) {
+        return;
+    }
+    textureStore(out_tex, gid.xy, flow(vec2<i32>(gid.xy)));
 }

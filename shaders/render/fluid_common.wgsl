@@ -23,7 +23,7 @@ struct Fluid {
     thick_ref: f32,
     blur_px: f32,
     mode: u32,
-    _pad: u32,
+    num_particles: u32,
 }
 
 @group(0) @binding(0) var<uniform> u: Fluid;

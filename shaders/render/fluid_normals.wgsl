@@ -1,7 +1,8 @@
 // Fluid normals (van der Laan et al. 2009, sec. 3.3): view-space positions reconstructed from
 // the smoothed depth; the x and y tangents are one-sided differences, choosing the side with
 // the smaller depth step so silhouettes do not bend the normal. Output: world-space normal,
-// w = 1 on fluid pixels, 0 elsewhere. t0: smoothed depth.
+// w = 1 on fluid pixels, 0 elsewhere (Rgba16Float). t0: smoothed depth.
+@group(0) @binding(6) var out_tex: texture_storage_2d<rgba16float, write>;
 fn view_pos_at(q: vec2<i32>) -> vec4<f32> {
     let d = depth0(q);
     if (!is_fluid(d)) {
@@ -30,9 +31,7 @@ fn tangent(p: vec2<i32>, c: vec3<f32>, o: vec2<i32>) -> vec3<f32> {
     return vec3<f32>(0.0);
 }
 
-@fragment
-fn fs_main(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
-    let p = vec2<i32>(fc.xy);
+fn normal_at(p: vec2<i32>) -> vec4<f32> {
     let c = view_pos_at(p);
     if (c.w < 0.5) {
         return vec4<f32>(0.0);
@@ -51,4 +50,12 @@ fn fs_main(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
         n = -n;
     }
     return vec4<f32>(normalize(to_world_dir(n)), 1.0);
+}
+
+@compute @workgroup_size(8, 8)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if (!in_image(gid)) {
+        return;
+    }
+    textureStore(out_tex, gid.xy, normal_at(vec2<i32>(gid.xy)));
 }

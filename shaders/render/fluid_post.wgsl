@@ -1,16 +1,20 @@
-// Full-screen passes of the fluid renderer: one triangle covering the target, inputs read
-// texel by texel (no filtering). What t0..t4 hold is stated by each pass.
+// Full-screen compute kernels of the fluid renderer: one thread per pixel in 8x8 workgroups,
+// pixel centre = gid.xy + 0.5 (what @builtin(position).xy was for the fragment versions),
+// inputs read texel by texel (no filtering), the result stored into `out_tex` (binding 6,
+// declared by each pass with its format). What t0..t4 hold is stated by each pass.
 @group(0) @binding(1) var t0: texture_2d<f32>;
 @group(0) @binding(2) var t1: texture_2d<f32>;
 @group(0) @binding(3) var t2: texture_2d<f32>;
 @group(0) @binding(4) var t3: texture_2d<f32>;
 @group(0) @binding(5) var t4: texture_2d<f32>;
 
-@vertex
-fn vs_full(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4<f32> {
-    let x = f32((vi << 1u) & 2u);
-    let y = f32(vi & 2u);
-    return vec4<f32>(x * 2.0 - 1.0, y * 2.0 - 1.0, 0.0, 1.0);
+// Whether a thread of the 8x8 grid is a pixel of the image (the grid rounds up).
+fn in_image(gid: vec3<u32>) -> bool {
+    return f32(gid.x) < u.size.x && f32(gid.y) < u.size.y;
+}
+
+fn pixel_centre(gid: vec3<u32>) -> vec2<f32> {
+    return vec2<f32>(gid.xy) + vec2<f32>(0.5);
 }
 
 fn clamp_px(p: vec2<i32>) -> vec2<i32> {

@@ -4,6 +4,8 @@
 // specular highlight, over the background image. Also writes the debug views.
 // t0: normals (world, w = fluid), t1: smoothed depth, t2: thickness, t3: background (linear),
 // t4: raw depth. u.mode: 0 fluid, 1 depth, 2 thickness, 3 smoothed depth, 4 normals.
+// out: Rgba8Unorm holding sRGB-encoded values (encoded here; storage textures cannot be sRGB).
+@group(0) @binding(6) var out_tex: texture_storage_2d<rgba8unorm, write>;
 // Screen-space displacement of the refracted background per metre of thickness.
 const REFRACTION: f32 = 0.08;
 
@@ -15,9 +17,8 @@ fn grey_depth(d: f32) -> vec4<f32> {
     return vec4<f32>(g, g, g, 1.0);
 }
 
-@fragment
-fn fs_main(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
-    let p = vec2<i32>(fc.xy);
+fn shade(fc: vec2<f32>) -> vec4<f32> {
+    let p = vec2<i32>(fc);
     switch u.mode {
         case 1u: {
             return grey_depth(load4(p).r);
@@ -45,7 +46,7 @@ fn fs_main(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
         return vec4<f32>(bg, 1.0);
     }
     let n = normalize(nw.xyz);
-    let ray = normalize(to_world_dir(view_dir(fc.xy)));
+    let ray = normalize(to_world_dir(view_dir(fc)));
     let v = -ray;
     let t = load2(p).r;
     let cos_v = clamp(dot(n, v), 0.0, 1.0);
@@ -55,7 +56,7 @@ fn fs_main(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
     // fraction of the thickness (a thin-lens approximation), projected at this depth.
     let n_view = (u.view * vec4<f32>(n, 0.0)).xyz;
     let offset = vec2<f32>(n_view.x, -n_view.y) * REFRACTION * t * px_per_m(d);
-    let q = vec2<i32>(round(fc.xy + offset));
+    let q = vec2<i32>(round(fc + offset));
     let transmit = exp(-u.absorption.rgb * t);
     let refracted = load3(q).rgb * transmit;
     let l = normalize(u.light_dir.xyz);
@@ -63,4 +64,22 @@ fn fs_main(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
     let spec = pow(max(dot(n, h), 0.0), 400.0) * 4.0;
     let c = mix(refracted, reflected, fresnel) + vec3<f32>(1.0, 0.95, 0.85) * spec;
     return vec4<f32>(c, 1.0);
+}
+
+// Linear to sRGB transfer function (IEC 61966-2-1), as spheres.wgsl.
+fn srgb(c: f32) -> f32 {
+    let x = clamp(c, 0.0, 1.0);
+    if (x <= 0.0031308) {
+        return 12.92 * x;
+    }
+    return 1.055 * pow(x, 1.0 / 2.4) - 0.055;
+}
+
+@compute @workgroup_size(8, 8)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if (!in_image(gid)) {
+        return;
+    }
+    let c = shade(pixel_centre(gid));
+    textureStore(out_tex, gid.xy, vec4<f32>(srgb(c.r), srgb(c.g), srgb(c.b), clamp(c.a, 0.0, 1.0)));
 }

@@ -1,6 +1,8 @@
 // Separable bilateral filter of the fluid depth (the baseline smoothing discussed by van der
 // Laan et al. 2009, sec. 2): Gaussian in screen space times a Gaussian in depth difference;
-// samples more than the depth range away, and background pixels, get no weight. t0: depth.
+// samples more than the depth range away, and background pixels, get no weight. t0: depth;
+// out: R32Float.
+@group(0) @binding(6) var out_tex: texture_storage_2d<r32float, write>;
 fn bilateral(p: vec2<i32>, dir: vec2<i32>) -> f32 {
     let zc = depth0(p);
     if (!is_fluid(zc)) {
@@ -23,12 +25,18 @@ fn bilateral(p: vec2<i32>, dir: vec2<i32>) -> f32 {
     return sum / wsum;
 }
 
-@fragment
-fn fs_h(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
-    return vec4<f32>(bilateral(vec2<i32>(fc.xy), vec2<i32>(1, 0)), 0.0, 0.0, 1.0);
+@compute @workgroup_size(8, 8)
+fn bilateral_h(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if (!in_image(gid)) {
+        return;
+    }
+    textureStore(out_tex, gid.xy, vec4<f32>(bilateral(vec2<i32>(gid.xy), vec2<i32>(1, 0)), 0.0, 0.0, 1.0));
 }
 
-@fragment
-fn fs_v(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
-    return vec4<f32>(bilateral(vec2<i32>(fc.xy), vec2<i32>(0, 1)), 0.0, 0.0, 1.0);
+@compute @workgroup_size(8, 8)
+fn bilateral_v(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if (!in_image(gid)) {
+        return;
+    }
+    textureStore(out_tex, gid.xy, vec4<f32>(bilateral(vec2<i32>(gid.xy), vec2<i32>(0, 1)), 0.0, 0.0, 1.0));
 }

@@ -2,8 +2,9 @@
 // Rendering"): a Gaussian over depth where only samples within [z - range, z + range] of the
 // centre count; samples behind the range belong to another surface and are ignored, samples in
 // front are clamped to the range's near end. Background pixels are never mixed in. Applied as
-// two 1D passes (fs_h, fs_v) then a small 2D pass (fs_2d) that removes the separable passes'
-// axis-aligned streaks. t0: depth.
+// two 1D passes (narrow_h, narrow_v) then a small 2D pass (narrow_2d) that removes the separable
+// passes' axis-aligned streaks. t0: depth; out: R32Float.
+@group(0) @binding(6) var out_tex: texture_storage_2d<r32float, write>;
 fn accumulate(zc: f32, z: f32, w: f32, acc: vec2<f32>) -> vec2<f32> {
     if (!is_fluid(z) || z > zc + u.depth_range) {
         return acc;
@@ -26,19 +27,23 @@ fn narrow_1d(p: vec2<i32>, dir: vec2<i32>) -> f32 {
     return acc.x / acc.y;
 }
 
-@fragment
-fn fs_h(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
-    return vec4<f32>(narrow_1d(vec2<i32>(fc.xy), vec2<i32>(1, 0)), 0.0, 0.0, 1.0);
+@compute @workgroup_size(8, 8)
+fn narrow_h(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if (!in_image(gid)) {
+        return;
+    }
+    textureStore(out_tex, gid.xy, vec4<f32>(narrow_1d(vec2<i32>(gid.xy), vec2<i32>(1, 0)), 0.0, 0.0, 1.0));
 }
 
-@fragment
-fn fs_v(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
-    return vec4<f32>(narrow_1d(vec2<i32>(fc.xy), vec2<i32>(0, 1)), 0.0, 0.0, 1.0);
+@compute @workgroup_size(8, 8)
+fn narrow_v(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if (!in_image(gid)) {
+        return;
+    }
+    textureStore(out_tex, gid.xy, vec4<f32>(narrow_1d(vec2<i32>(gid.xy), vec2<i32>(0, 1)), 0.0, 0.0, 1.0));
 }
 
-@fragment
-fn fs_2d(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
-    let p = vec2<i32>(fc.xy);
+fn narrow_2d_at(p: vec2<i32>) -> vec4<f32> {
     let zc = depth0(p);
     if (!is_fluid(zc)) {
         return vec4<f32>(zc, 0.0, 0.0, 1.0);
@@ -53,4 +58,12 @@ fn fs_2d(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
         }
     }
     return vec4<f32>(acc.x / acc.y, 0.0, 0.0, 1.0);
+}
+
+@compute @workgroup_size(8, 8)
+fn narrow_2d(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if (!in_image(gid)) {
+        return;
+    }
+    textureStore(out_tex, gid.xy, narrow_2d_at(vec2<i32>(gid.xy)));
 }

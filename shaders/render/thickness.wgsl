@@ -1,12 +1,45 @@
-// Fluid thickness pass (van der Laan et al. 2009, sec. 3.2): every sphere adds the length of
-// the view ray's chord through it (largest at the centre, zero at the rim), additively, with
-// no depth test; scaled so that a filled lattice sums to roughly the fluid's thickness in m.
-@fragment
-fn fs_main(in: SplatOut) -> @location(0) vec4<f32> {
-    let r2 = dot(in.uv, in.uv);
-    if (r2 > 1.0) {
-        discard;
+// Fluid thickness pass (van der Laan et al. 2009, sec. 3.2) by compute splatting: every sphere
+// adds the length of the view ray's chord through it (largest at the centre, zero at the rim),
+// with no depth test, scaled so that a filled lattice sums to roughly the fluid's thickness.
+// The sums are fixed-point micrometres in u32 (`atomicAdd`; integer sums do not depend on the
+// order, so the pass is deterministic; they wrap past 4294 m); `resolve` writes metres into the
+// R32Float thickness image.
+@group(0) @binding(2) var<storage, read_write> thick_key: array<atomic<u32>>;
+@group(0) @binding(3) var out_tex: texture_storage_2d<r32float, write>;
+
+// Fixed-point units per metre of thickness.
+const UNITS_PER_M: f32 = 1.0e6;
+
+@compute @workgroup_size(WG)
+fn splat(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>,
+         @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = particle_index(wid, lid, nwg);
+    if (i >= u.num_particles) {
+        return;
     }
-    let t = 2.0 * u.radius * sqrt(1.0 - r2) * u.thickness_scale;
-    return vec4<f32>(t, 0.0, 0.0, 1.0);
+    let c = (u.view * vec4<f32>(pos[i].xyz, 1.0)).xyz;
+    let f = footprint(c);
+    if (!f.ok) {
+        return;
+    }
+    for (var y = f.lo.y; y < f.hi.y; y++) {
+        for (var x = f.lo.x; x < f.hi.x; x++) {
+            let uv = disk_uv(c, x, y);
+            let r2 = dot(uv, uv);
+            if (r2 <= 1.0) {
+                let t = 2.0 * u.radius * sqrt(1.0 - r2) * u.thickness_scale;
+                atomicAdd(&thick_key[pixel_index(x, y)], u32(round(t * UNITS_PER_M)));
+            }
+        }
+    }
+}
+
+// Per pixel: the summed chords in metres.
+@compute @workgroup_size(8, 8)
+fn resolve(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if (f32(gid.x) >= u.size.x || f32(gid.y) >= u.size.y) {
+        return;
+    }
+    let k = atomicLoad(&thick_key[gid.y * u32(u.size.x) + gid.x]);
+    textureStore(out_tex, gid.xy, vec4<f32>(f32(k) / UNITS_PER_M, 0.0, 0.0, 1.0));
 }

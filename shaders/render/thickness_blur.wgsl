@@ -1,5 +1,6 @@
 // Separable Gaussian blur of the thickness splats (van der Laan et al. 2009, sec. 3.2).
-// t0: thickness.
+// t0: thickness; out: R32Float.
+@group(0) @binding(6) var out_tex: texture_storage_2d<r32float, write>;
 fn blur(p: vec2<i32>, dir: vec2<i32>) -> f32 {
     let r = i32(clamp(u.blur_px, 1.0, u.max_filter_px));
     let sigma = max(f32(r) * 0.5, 0.5);
@@ -18,12 +19,18 @@ fn blur(p: vec2<i32>, dir: vec2<i32>) -> f32 {
     return sum / wsum;
 }
 
-@fragment
-fn fs_h(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
-    return vec4<f32>(blur(vec2<i32>(fc.xy), vec2<i32>(1, 0)), 0.0, 0.0, 1.0);
+@compute @workgroup_size(8, 8)
+fn blur_h(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if (!in_image(gid)) {
+        return;
+    }
+    textureStore(out_tex, gid.xy, vec4<f32>(blur(vec2<i32>(gid.xy), vec2<i32>(1, 0)), 0.0, 0.0, 1.0));
 }
 
-@fragment
-fn fs_v(@builtin(position) fc: vec4<f32>) -> @location(0) vec4<f32> {
-    return vec4<f32>(blur(vec2<i32>(fc.xy), vec2<i32>(0, 1)), 0.0, 0.0, 1.0);
+@compute @workgroup_size(8, 8)
+fn blur_v(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if (!in_image(gid)) {
+        return;
+    }
+    textureStore(out_tex, gid.xy, vec4<f32>(blur(vec2<i32>(gid.xy), vec2<i32>(0, 1)), 0.0, 0.0, 1.0));
 }

@@ -10,9 +10,9 @@ pub const KERNEL: &str = include_str!("../../shaders/common/kernel.wgsl");
 pub const NEIGHBOURS: &str = include_str!("../../shaders/common/neighbours.wgsl");
 /// The fluid renderer's uniform, helpers and environment (shaders/render/fluid_common.wgsl).
 pub const FLUID_COMMON: &str = include_str!("../../shaders/render/fluid_common.wgsl");
-/// Full-screen triangle and texture bindings of the fluid post passes.
+/// Texture bindings and per-pixel helpers of the fluid post kernels (compute, 8x8 per group).
 pub const FLUID_POST: &str = include_str!("../../shaders/render/fluid_post.wgsl");
-/// Sphere-impostor vertex stage of the fluid splat passes.
+/// Per-particle footprint helpers of the fluid compute splat kernels (depth, thickness).
 pub const FLUID_SPLAT: &str = include_str!("../../shaders/render/fluid_splat.wgsl");
 
 /// Workgroup size of the per-particle and per-cell kernels.

@@ -130,6 +130,7 @@ pub struct FluidUniform {
     pub blur_px: f32,
     /// What shade.wgsl writes: 0 fluid, 1 depth, 2 thickness, 3 smoothed depth, 4 normals.
     pub mode: u32,
-    pub _pad: u32,
+    /// Particles the splat kernels read from the position buffer.
+    pub num_particles: u32,
 }
 const _: () = assert!(std::mem::size_of::<FluidUniform>() == 336);

@@ -7,7 +7,7 @@
 //! per-pixel pass lights the sphere and colours it by the selected visualisation into packed
 //! RGBA8 (sRGB), copied straight into the staging buffer. Tiny, numerous spheres are cheaper
 //! this way than as rasterised quads: the work is per covered pixel, not per primitive.
-//! The fluid passes (`fluid`) rasterise their own impostors.
+//! The fluid passes (`fluid`) splat their own spheres by compute the same way.
 
 pub mod camera;
 pub mod fluid;
@@ -20,9 +20,6 @@ use crate::output::Image;
 use crate::sim::Simulation;
 pub use camera::Camera;
 pub use fluid::{FluidPass, FluidRenderer, FluidView};
-
-pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
-pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
 /// How particles are coloured by the sphere pass.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

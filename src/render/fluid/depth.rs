@@ -1,107 +1,79 @@
-//! The `fluid-depth` pass (van der Laan et al. 2009, sec. 3.1): every particle is a sphere
-//! impostor whose front surface writes its linear eye-space depth into an R32Float target
-//! (not blended) while a Depth32Float buffer keeps only the front-most surface.
+//! The `fluid-depth` pass (van der Laan et al. 2009, sec. 3.1) by compute splatting: one thread
+//! per particle walks its sphere's screen footprint and keeps the linear eye-space depth of the
+//! sphere's front surface per pixel in an atomic u32 buffer (`atomicMax` of inverted f32 bits,
+//! cleared to 0 = no particle). That buffer is the front-most-surface depth buffer of the pass
+//! (there is no z-buffer) and its result does not depend on the order the atomics land; a
+//! per-pixel kernel resolves it into the R32Float linear depth (`BACKGROUND_DEPTH` elsewhere).
 
-use super::{checked, view_of, Shared, Targets, BACKGROUND_DEPTH, LINEAR_DEPTH_FORMAT};
+use super::{checked, own_layout_kernel, per_pixel, timed, view_of, Shared, Targets};
 use crate::error::Result;
 use crate::gpu::timer::GpuTimer;
-use crate::gpu::{shader, GpuContext};
-use crate::render::DEPTH_FORMAT;
+use crate::gpu::{dispatch_size, shader, GpuContext};
 use crate::sim::Simulation;
 
-pub(crate) struct Depth {
-    pipeline: wgpu::RenderPipeline,
-    bind_group: wgpu::BindGroup,
+/// A splat kernel and its resolve, shared by the depth and thickness passes: `splat` (uniform,
+/// positions, the atomic buffer) and `resolve` (uniform, the atomic buffer, the output texture).
+pub(crate) struct Splat {
+    splat: (wgpu::ComputePipeline, wgpu::BindGroup),
+    resolve: (wgpu::ComputePipeline, wgpu::BindGroup),
+    workgroup_size: u32,
+    max_dim: u32,
 }
 
-/// A sphere-impostor pipeline of `module` (vs_splat + fs_main) with its own layout
-/// (uniform + the position buffer), shared by the depth and thickness passes.
-pub(crate) fn splat_pipeline(
-    ctx: &GpuContext,
-    module: &wgpu::ShaderModule,
-    label: &str,
-    format: wgpu::TextureFormat,
-    blend: Option<wgpu::BlendState>,
-    depth: Option<wgpu::DepthStencilState>,
-) -> wgpu::RenderPipeline {
-    ctx.device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-        label: Some(label),
-        layout: None,
-        vertex: wgpu::VertexState { module, entry_point: Some("vs_splat"), compilation_options: Default::default(), buffers: &[] },
-        primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, ..Default::default() },
-        depth_stencil: depth,
-        multisample: Default::default(),
-        fragment: Some(wgpu::FragmentState {
-            module,
-            entry_point: Some("fs_main"),
-            compilation_options: Default::default(),
-            targets: &[Some(wgpu::ColorTargetState { format, blend, write_mask: wgpu::ColorWrites::ALL })],
-        }),
-        multiview_mask: None,
-        cache: None,
-    })
-}
-
-pub(crate) fn splat_bind_group(ctx: &GpuContext, label: &str, pipeline: &wgpu::RenderPipeline, shared: &Shared, sim: &Simulation) -> wgpu::BindGroup {
-    ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some(label),
-        layout: &pipeline.get_bind_group_layout(0),
-        entries: &[
-            wgpu::BindGroupEntry { binding: 0, resource: shared.uniform.as_entire_binding() },
-            wgpu::BindGroupEntry { binding: 1, resource: sim.buffers.pos.as_entire_binding() },
-        ],
-    })
-}
-
-impl Depth {
-    pub fn new(ctx: &GpuContext, shared: &Shared, sim: &Simulation) -> Result<Depth> {
-        let module = shader::find("depth")?.module(ctx)?;
-        checked(ctx, "depth", || {
-            let pipeline = splat_pipeline(
+impl Splat {
+    pub fn new(ctx: &GpuContext, shared: &Shared, sim: &Simulation, name: &str, key: &wgpu::Buffer, out: &wgpu::Texture) -> Result<Splat> {
+        let src = shader::find(name)?;
+        let module = src.module(ctx)?;
+        let out_view = view_of(out);
+        checked(ctx, name, || Splat {
+            splat: own_layout_kernel(
                 ctx,
                 &module,
-                "tidal.fluid.depth",
-                LINEAR_DEPTH_FORMAT,
-                None,
-                Some(wgpu::DepthStencilState {
-                    format: DEPTH_FORMAT,
-                    depth_write_enabled: Some(true),
-                    depth_compare: Some(wgpu::CompareFunction::Less),
-                    stencil: Default::default(),
-                    bias: Default::default(),
-                }),
-            );
-            let bind_group = splat_bind_group(ctx, "tidal.fluid.depth", &pipeline, shared, sim);
-            Depth { pipeline, bind_group }
+                &format!("tidal.fluid.{name}.splat"),
+                "splat",
+                &[
+                    wgpu::BindGroupEntry { binding: 0, resource: shared.uniform.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 1, resource: sim.buffers.pos.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 2, resource: key.as_entire_binding() },
+                ],
+            ),
+            resolve: own_layout_kernel(
+                ctx,
+                &module,
+                &format!("tidal.fluid.{name}.resolve"),
+                "resolve",
+                &[
+                    wgpu::BindGroupEntry { binding: 0, resource: shared.uniform.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 2, resource: key.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&out_view) },
+                ],
+            ),
+            workgroup_size: src.workgroup_size,
+            max_dim: ctx.limits.max_compute_workgroups_per_dimension,
         })
     }
 
-    pub fn encode(&self, enc: &mut wgpu::CommandEncoder, t: &Targets, particles: u32, timer: &mut Option<&mut GpuTimer>) {
-        let color = view_of(&t.depth_raw);
-        let zbuf = view_of(&t.zbuf);
-        let timestamp_writes = timer.as_deref_mut().and_then(|t| t.render_writes("fluid-depth"));
-        let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("fluid-depth"),
-            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                view: &color,
-                depth_slice: None,
-                resolve_target: None,
-                ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(wgpu::Color { r: BACKGROUND_DEPTH as f64, g: 0.0, b: 0.0, a: 1.0 }),
-                    store: wgpu::StoreOp::Store,
-                },
-            })],
-            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                view: &zbuf,
-                depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }),
-                stencil_ops: None,
-            }),
-            timestamp_writes,
-            occlusion_query_set: None,
-            multiview_mask: None,
-        });
-        pass.set_pipeline(&self.pipeline);
-        pass.set_bind_group(0, &self.bind_group, &[]);
-        pass.draw(0..6, 0..particles);
+    /// Records the splat over `particles` threads, then the resolve over the image.
+    pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, particles: u32, size: (u32, u32)) {
+        let (x, y) = dispatch_size(particles, self.workgroup_size, self.max_dim);
+        pass.set_pipeline(&self.splat.0);
+        pass.set_bind_group(0, &self.splat.1, &[]);
+        pass.dispatch_workgroups(x, y, 1);
+        per_pixel(pass, &self.resolve.0, &self.resolve.1, size);
+    }
+}
+
+pub(crate) struct Depth {
+    splat: Splat,
+}
+
+impl Depth {
+    pub fn new(ctx: &GpuContext, shared: &Shared, t: &Targets, sim: &Simulation) -> Result<Depth> {
+        Ok(Depth { splat: Splat::new(ctx, shared, sim, "depth", &t.depth_key, &t.depth_raw)? })
+    }
+
+    pub fn encode(&self, enc: &mut wgpu::CommandEncoder, t: &Targets, size: (u32, u32), particles: u32, timer: &mut Option<&mut GpuTimer>) {
+        enc.clear_buffer(&t.depth_key, 0, None);
+        timed(enc, "fluid-depth", timer, |pass| self.splat.record(pass, particles, size));
     }
 }

@@ -1,13 +1,21 @@
 //! Screen-space fluid rendering (van der Laan, Green, Sainz 2009, "Screen Space Fluid Rendering
 //! with Curvature Flow"), drawn straight from the simulation's position buffer.
 //!
-//! Passes, in order, each its own render pass with a GPU timer row: `background` (sky, checker
-//! floor and box edges, ray-cast), `fluid-depth` (sphere impostors into linear depth),
-//! `thickness` (additive splats, then a separable blur), `smooth` (narrow-range, bilateral or
-//! curvature flow), `fluid-normals` (from the smoothed depth) and `shade` (Fresnel, refraction,
-//! absorption, specular; or one of the debug views). The post passes are full-screen triangles
-//! that read their inputs with `textureLoad`, so every input is an unfilterable float texture
-//! bound through one shared layout (uniform + five textures).
+//! Every stage is compute (on the target GPU fragment shading measured far slower than compute
+//! for the same arithmetic), one timed compute pass per GPU timer row, in order: `background`
+//! (sky, checker floor and box edges, ray-cast per pixel), `fluid-depth` (per-particle sphere
+//! splats into an atomic depth buffer, resolved to linear depth), `thickness` (per-particle
+//! additive fixed-point chord splats, resolved, then a separable blur), `smooth` (narrow-range,
+//! bilateral or curvature flow), `fluid-normals` (from the smoothed depth) and `shade`
+//! (Fresnel, refraction, absorption, specular; or one of the debug views).
+//!
+//! There is no z-buffer: the depth pass's atomic buffer (`atomicMax` of inverted f32 bits of
+//! the linear eye depth) is the front-most-surface depth buffer, order-independent like the
+//! sphere passes' (src/render/mod.rs). The per-pixel kernels run one thread per pixel in 8x8
+//! workgroups, read their inputs with `textureLoad` (every input an unfilterable float texture,
+//! bound through one shared layout: uniform + five textures) and `textureStore` their result
+//! into a storage texture (binding 6; one layout per output format). The frame is Rgba8Unorm
+//! holding sRGB values encoded by `shade` (storage textures cannot be sRGB formats).
 
 mod background;
 mod depth;
@@ -21,9 +29,9 @@ use std::cell::Cell;
 use crate::error::{Result, TidalError};
 use crate::gpu::timer::GpuTimer;
 use crate::gpu::types::FluidUniform;
-use crate::gpu::{readback, uniform_buffer, GpuContext};
+use crate::gpu::{readback, storage_buffer, uniform_buffer, GpuContext};
 use crate::output::Image;
-use crate::render::{FrameView, COLOR_FORMAT, DEPTH_FORMAT};
+use crate::render::FrameView;
 use crate::scene::{Pass, Smoothing};
 use crate::sim::Simulation;
 
@@ -37,9 +45,14 @@ pub const FILTER_SCALE: f32 = 3.0;
 pub const DEPTH_RANGE_RADII: f32 = 10.0;
 
 pub(crate) const LINEAR_DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Float;
-pub(crate) const THICKNESS_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R16Float;
+/// R32Float: R16Float is not a storage format.
+pub(crate) const THICKNESS_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Float;
 pub(crate) const NORMAL_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
 pub(crate) const BACKGROUND_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
+/// The frame: sRGB-encoded by `shade` into a linear-format storage texture.
+pub(crate) const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+/// Every format a post kernel stores into (one bind group layout each).
+const OUT_FORMATS: [wgpu::TextureFormat; 3] = [LINEAR_DEPTH_FORMAT, NORMAL_FORMAT, COLOR_FORMAT];
 
 /// Which image the fluid renderer writes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -111,7 +124,7 @@ pub(crate) enum DepthSrc {
     B = 2,
 }
 
-fn texture(ctx: &GpuContext, label: &str, w: u32, h: u32, format: wgpu::TextureFormat, extra: wgpu::TextureUsages) -> wgpu::Texture {
+fn texture(ctx: &GpuContext, label: &str, w: u32, h: u32, format: wgpu::TextureFormat) -> wgpu::Texture {
     ctx.device.create_texture(&wgpu::TextureDescriptor {
         label: Some(label),
         size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
@@ -119,15 +132,18 @@ fn texture(ctx: &GpuContext, label: &str, w: u32, h: u32, format: wgpu::TextureF
         sample_count: 1,
         dimension: wgpu::TextureDimension::D2,
         format,
-        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC | extra,
+        usage: wgpu::TextureUsages::STORAGE_BINDING | wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_SRC,
         view_formats: &[],
     })
 }
 
-/// Every render target of the fluid renderer.
+/// Every image of the fluid renderer, and the splat passes' per-pixel atomic buffers.
 pub(crate) struct Targets {
+    /// Inverted f32 bits of the nearest linear depth per pixel, 0 = no particle.
+    pub depth_key: wgpu::Buffer,
+    /// Summed chord lengths per pixel, micrometres.
+    pub thick_key: wgpu::Buffer,
     pub depth_raw: wgpu::Texture,
-    pub zbuf: wgpu::Texture,
     pub smooth: [wgpu::Texture; 2],
     pub thick: [wgpu::Texture; 2],
     pub normals: wgpu::Texture,
@@ -137,22 +153,28 @@ pub(crate) struct Targets {
 
 impl Targets {
     fn new(ctx: &GpuContext, w: u32, h: u32) -> Targets {
-        let tb = wgpu::TextureUsages::TEXTURE_BINDING;
+        let pixels = w as u64 * h as u64;
         Targets {
-            depth_raw: texture(ctx, "tidal.fluid.depth", w, h, LINEAR_DEPTH_FORMAT, tb),
-            zbuf: texture(ctx, "tidal.fluid.zbuffer", w, h, DEPTH_FORMAT, wgpu::TextureUsages::empty()),
+            depth_key: storage_buffer(ctx, "tidal.fluid.depth_key", pixels * 4),
+            thick_key: storage_buffer(ctx, "tidal.fluid.thickness_key", pixels * 4),
+            depth_raw: texture(ctx, "tidal.fluid.depth", w, h, LINEAR_DEPTH_FORMAT),
             smooth: [
-                texture(ctx, "tidal.fluid.smooth_a", w, h, LINEAR_DEPTH_FORMAT, tb),
-                texture(ctx, "tidal.fluid.smooth_b", w, h, LINEAR_DEPTH_FORMAT, tb),
+                texture(ctx, "tidal.fluid.smooth_a", w, h, LINEAR_DEPTH_FORMAT),
+                texture(ctx, "tidal.fluid.smooth_b", w, h, LINEAR_DEPTH_FORMAT),
             ],
             thick: [
-                texture(ctx, "tidal.fluid.thickness", w, h, THICKNESS_FORMAT, tb),
-                texture(ctx, "tidal.fluid.thickness_tmp", w, h, THICKNESS_FORMAT, tb),
+                texture(ctx, "tidal.fluid.thickness", w, h, THICKNESS_FORMAT),
+                texture(ctx, "tidal.fluid.thickness_tmp", w, h, THICKNESS_FORMAT),
             ],
-            normals: texture(ctx, "tidal.fluid.normals", w, h, NORMAL_FORMAT, tb),
-            background: texture(ctx, "tidal.fluid.background", w, h, BACKGROUND_FORMAT, tb),
-            out: texture(ctx, "tidal.fluid.color", w, h, COLOR_FORMAT, wgpu::TextureUsages::empty()),
+            normals: texture(ctx, "tidal.fluid.normals", w, h, NORMAL_FORMAT),
+            background: texture(ctx, "tidal.fluid.background", w, h, BACKGROUND_FORMAT),
+            out: texture(ctx, "tidal.fluid.color", w, h, COLOR_FORMAT),
         }
+    }
+
+    /// Where a smoothing step reading `s` writes (Raw -> A -> B -> A ...).
+    pub fn depth_dst(&self, s: DepthSrc) -> &wgpu::Texture {
+        self.depth_src(next(s))
     }
 
     pub fn depth_src(&self, s: DepthSrc) -> &wgpu::Texture {
@@ -164,46 +186,70 @@ impl Targets {
     }
 }
 
+/// The smoothing target after `s`: raw and B go to A, A to B.
+pub(crate) fn next(s: DepthSrc) -> DepthSrc {
+    if s == DepthSrc::A {
+        DepthSrc::B
+    } else {
+        DepthSrc::A
+    }
+}
+
 pub(crate) fn view_of(t: &wgpu::Texture) -> wgpu::TextureView {
     t.create_view(&Default::default())
 }
 
-/// The uniform buffer, the post passes' shared bind group layout and a 1x1 dummy texture for
-/// unused slots.
+/// The uniform buffer, the post kernels' shared bind group layouts (uniform, five input
+/// textures, one storage texture of a given format) and a 1x1 dummy texture for unused slots.
 pub(crate) struct Shared {
     pub uniform: wgpu::Buffer,
-    pub layout: wgpu::BindGroupLayout,
-    pub pipeline_layout: wgpu::PipelineLayout,
+    layouts: Vec<(wgpu::TextureFormat, wgpu::BindGroupLayout, wgpu::PipelineLayout)>,
     dummy: wgpu::TextureView,
 }
 
 impl Shared {
     fn new(ctx: &GpuContext) -> Shared {
         let uniform = uniform_buffer(ctx, "tidal.fluid.uniform", bytemuck::bytes_of(&<FluidUniform as bytemuck::Zeroable>::zeroed()));
-        let mut entries = vec![wgpu::BindGroupLayoutEntry {
-            binding: 0,
-            visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-            ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
-            count: None,
-        }];
-        for b in 1..=5 {
-            entries.push(wgpu::BindGroupLayoutEntry {
-                binding: b,
-                visibility: wgpu::ShaderStages::FRAGMENT,
-                ty: wgpu::BindingType::Texture {
-                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                    view_dimension: wgpu::TextureViewDimension::D2,
-                    multisampled: false,
-                },
-                count: None,
-            });
-        }
-        let layout = ctx.device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("tidal.fluid.post"), entries: &entries });
-        let pipeline_layout = ctx.device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("tidal.fluid.post"),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
+        let layouts = OUT_FORMATS
+            .iter()
+            .map(|&format| {
+                let mut entries = vec![wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
+                    count: None,
+                }];
+                for b in 1..=5 {
+                    entries.push(wgpu::BindGroupLayoutEntry {
+                        binding: b,
+                        visibility: wgpu::ShaderStages::COMPUTE,
+                        ty: wgpu::BindingType::Texture {
+                            sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                            view_dimension: wgpu::TextureViewDimension::D2,
+                            multisampled: false,
+                        },
+                        count: None,
+                    });
+                }
+                entries.push(wgpu::BindGroupLayoutEntry {
+                    binding: 6,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::StorageTexture {
+                        access: wgpu::StorageTextureAccess::WriteOnly,
+                        format,
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                    },
+                    count: None,
+                });
+                let layout = ctx.device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("tidal.fluid.post"), entries: &entries });
+                let pipeline_layout = ctx.device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                    label: Some("tidal.fluid.post"),
+                    bind_group_layouts: &[Some(&layout)],
+                    immediate_size: 0,
+                });
+                (format, layout, pipeline_layout)
+            })
+            .collect();
         let dummy = view_of(&ctx.device.create_texture(&wgpu::TextureDescriptor {
             label: Some("tidal.fluid.dummy"),
             size: wgpu::Extent3d { width: 1, height: 1, depth_or_array_layers: 1 },
@@ -214,21 +260,31 @@ impl Shared {
             usage: wgpu::TextureUsages::TEXTURE_BINDING,
             view_formats: &[],
         }));
-        Shared { uniform, layout, pipeline_layout, dummy }
+        Shared { uniform, layouts, dummy }
     }
 
-    /// A bind group of the shared layout; `None` slots get the dummy texture.
-    pub fn bind(&self, ctx: &GpuContext, label: &str, textures: [Option<&wgpu::Texture>; 5]) -> wgpu::BindGroup {
+    fn layout(&self, format: wgpu::TextureFormat) -> Result<&(wgpu::TextureFormat, wgpu::BindGroupLayout, wgpu::PipelineLayout)> {
+        self.layouts
+            .iter()
+            .find(|l| l.0 == format)
+            .ok_or_else(|| TidalError::Other(format!("internal: no fluid post layout stores {format:?}")))
+    }
+
+    /// A bind group of the shared layout storing into `out`; `None` inputs get the dummy texture.
+    pub fn bind(&self, ctx: &GpuContext, label: &str, textures: [Option<&wgpu::Texture>; 5], out: &wgpu::Texture) -> Result<wgpu::BindGroup> {
+        let layout = &self.layout(out.format())?.1;
         let views: Vec<wgpu::TextureView> =
             textures.iter().map(|t| t.map(view_of).unwrap_or_else(|| self.dummy.clone())).collect();
+        let out_view = view_of(out);
         let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: self.uniform.as_entire_binding() }];
         for (i, v) in views.iter().enumerate() {
             entries.push(wgpu::BindGroupEntry { binding: i as u32 + 1, resource: wgpu::BindingResource::TextureView(v) });
         }
-        ctx.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(label), layout: &self.layout, entries: &entries })
+        entries.push(wgpu::BindGroupEntry { binding: 6, resource: wgpu::BindingResource::TextureView(&out_view) });
+        Ok(ctx.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(label), layout, entries: &entries }))
     }
 
-    /// A full-screen pipeline of the shared layout writing one `format` target.
+    /// A per-pixel compute pipeline of the shared layout storing into a `format` texture.
     pub fn pipeline(
         &self,
         ctx: &GpuContext,
@@ -236,23 +292,16 @@ impl Shared {
         label: &str,
         entry: &str,
         format: wgpu::TextureFormat,
-    ) -> wgpu::RenderPipeline {
-        ctx.device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+    ) -> Result<wgpu::ComputePipeline> {
+        let layout = &self.layout(format)?.2;
+        Ok(ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some(label),
-            layout: Some(&self.pipeline_layout),
-            vertex: wgpu::VertexState { module, entry_point: Some("vs_full"), compilation_options: Default::default(), buffers: &[] },
-            primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, ..Default::default() },
-            depth_stencil: None,
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module,
-                entry_point: Some(entry),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState { format, blend: None, write_mask: wgpu::ColorWrites::ALL })],
-            }),
-            multiview_mask: None,
+            layout: Some(layout),
+            module,
+            entry_point: Some(entry),
+            compilation_options: Default::default(),
             cache: None,
-        })
+        }))
     }
 }
 
@@ -266,35 +315,43 @@ pub(crate) fn checked<T>(ctx: &GpuContext, name: &str, f: impl FnOnce() -> T) ->
     Ok(out)
 }
 
-/// Records one full-screen pass into `target`, timed as `stage`.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn fullscreen(
+/// Records one compute pass timed as `stage`, its dispatches recorded by `f`.
+pub(crate) fn timed(
     enc: &mut wgpu::CommandEncoder,
-    label: &str,
     stage: &'static str,
-    target: &wgpu::Texture,
-    pipeline: &wgpu::RenderPipeline,
-    bind_group: &wgpu::BindGroup,
     timer: &mut Option<&mut GpuTimer>,
+    f: impl FnOnce(&mut wgpu::ComputePass<'_>),
 ) {
-    let view = view_of(target);
-    let timestamp_writes = timer.as_deref_mut().and_then(|t| t.render_writes(stage));
-    let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-        label: Some(label),
-        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-            view: &view,
-            depth_slice: None,
-            resolve_target: None,
-            ops: wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT), store: wgpu::StoreOp::Store },
-        })],
-        depth_stencil_attachment: None,
-        timestamp_writes,
-        occlusion_query_set: None,
-        multiview_mask: None,
-    });
+    let timestamp_writes = timer.as_deref_mut().and_then(|t| t.compute_writes(stage));
+    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(stage), timestamp_writes });
+    f(&mut pass);
+}
+
+/// Dispatches a per-pixel kernel (8x8 workgroups) over a `size` image.
+pub(crate) fn per_pixel(pass: &mut wgpu::ComputePass<'_>, pipeline: &wgpu::ComputePipeline, bind_group: &wgpu::BindGroup, size: (u32, u32)) {
     pass.set_pipeline(pipeline);
     pass.set_bind_group(0, bind_group, &[]);
-    pass.draw(0..3, 0..1);
+    pass.dispatch_workgroups(size.0.div_ceil(8), size.1.div_ceil(8), 1);
+}
+
+/// A compute pipeline of `entry` with its own (derived) layout and a bind group of `entries`.
+pub(crate) fn own_layout_kernel(
+    ctx: &GpuContext,
+    module: &wgpu::ShaderModule,
+    label: &str,
+    entry: &str,
+    entries: &[wgpu::BindGroupEntry<'_>],
+) -> (wgpu::ComputePipeline, wgpu::BindGroup) {
+    let pipeline = ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some(label),
+        layout: None,
+        module,
+        entry_point: Some(entry),
+        compilation_options: Default::default(),
+        cache: None,
+    });
+    let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(label), layout: &pipeline.get_bind_group_layout(0), entries });
+    (pipeline, bind_group)
 }
 
 /// The screen-space fluid renderer: owns its targets and pipelines; reads `sim.buffers.pos`.
@@ -317,6 +374,14 @@ pub struct FluidRenderer {
 impl FluidRenderer {
     /// Builds every pass for `width` x `height` (checked against the device by the caller).
     pub fn new(ctx: &GpuContext, sim: &Simulation, width: u32, height: u32) -> Result<FluidRenderer> {
+        let pixels = width as u64 * height as u64;
+        if pixels * 4 > ctx.max_binding() {
+            return Err(TidalError::Usage(format!(
+                "image size {width}x{height} needs {} bytes per splat buffer, more than this device's {} byte limit",
+                pixels * 4,
+                ctx.max_binding()
+            )));
+        }
         let shared = Shared::new(ctx);
         let targets = Targets::new(ctx, width, height);
         let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
@@ -328,8 +393,8 @@ impl FluidRenderer {
         Ok(FluidRenderer {
             width,
             height,
-            background: background::Background::new(ctx, &shared)?,
-            depth: depth::Depth::new(ctx, &shared, sim)?,
+            background: background::Background::new(ctx, &shared, &targets)?,
+            depth: depth::Depth::new(ctx, &shared, &targets, sim)?,
             thickness: thickness::Thickness::new(ctx, &shared, &targets, sim)?,
             smooth: smooth::Smooth::new(ctx, &shared, &targets)?,
             normals: normals::Normals::new(ctx, &shared, &targets)?,
@@ -342,7 +407,7 @@ impl FluidRenderer {
     }
 
     /// The uniform for one frame.
-    pub fn uniform(&self, view: &FrameView, fv: &FluidView) -> FluidUniform {
+    pub fn uniform(&self, view: &FrameView, fv: &FluidView, num_particles: u32) -> FluidUniform {
         let aspect = self.width as f32 / self.height as f32;
         let cam = &view.camera;
         let v = cam.view();
@@ -392,7 +457,7 @@ impl FluidRenderer {
             thick_ref: 0.5 * extent,
             blur_px: (r * px_per_m).clamp(1.0, MAX_FILTER_PX),
             mode: fv.pass as u32,
-            _pad: 0,
+            num_particles,
         }
     }
 
@@ -407,28 +472,29 @@ impl FluidRenderer {
         timer: Option<&mut GpuTimer>,
     ) {
         let mut timer = timer;
-        ctx.queue.write_buffer(&self.shared.uniform, 0, bytemuck::bytes_of(&self.uniform(view, fv)));
-        let t = &self.targets;
         let n = sim.num_particles();
+        ctx.queue.write_buffer(&self.shared.uniform, 0, bytemuck::bytes_of(&self.uniform(view, fv, n)));
+        let t = &self.targets;
+        let size = (self.width, self.height);
         let needs_depth = fv.pass != FluidPass::Thickness;
         let needs_smooth = matches!(fv.pass, FluidPass::Fluid | FluidPass::SmoothedDepth | FluidPass::Normals);
         let needs_normals = matches!(fv.pass, FluidPass::Fluid | FluidPass::Normals);
         let needs_thickness = matches!(fv.pass, FluidPass::Fluid | FluidPass::Thickness);
         if fv.pass == FluidPass::Fluid {
-            self.background.encode(enc, t, &mut timer);
+            self.background.encode(enc, size, &mut timer);
         }
         if needs_depth {
-            self.depth.encode(enc, t, n, &mut timer);
+            self.depth.encode(enc, t, size, n, &mut timer);
         }
         if needs_thickness {
-            self.thickness.encode(enc, t, n, &mut timer);
+            self.thickness.encode(enc, t, size, n, &mut timer);
         }
-        let src = if needs_smooth { self.smooth.encode(enc, t, fv.smoothing, fv.iterations, &mut timer) } else { DepthSrc::Raw };
+        let src = if needs_smooth { self.smooth.encode(enc, size, fv.smoothing, fv.iterations, &mut timer) } else { DepthSrc::Raw };
         self.last_smoothed.set(src);
         if needs_normals {
-            self.normals.encode(enc, t, src, &mut timer);
+            self.normals.encode(enc, size, src, &mut timer);
         }
-        self.shade.encode(enc, t, src, &mut timer);
+        self.shade.encode(enc, size, src, &mut timer);
         enc.copy_texture_to_buffer(
             wgpu::TexelCopyTextureInfo { texture: &t.out, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
             wgpu::TexelCopyBufferInfo {
@@ -460,7 +526,7 @@ impl FluidRenderer {
         let (tex, bpp) = match which {
             FluidTarget::RawDepth => (&t.depth_raw, 4),
             FluidTarget::SmoothedDepth => (t.depth_src(self.last_smoothed.get()), 4),
-            FluidTarget::Thickness => (&t.thick[0], 2),
+            FluidTarget::Thickness => (&t.thick[0], 4),
             FluidTarget::Normals => (&t.normals, 8),
             FluidTarget::Background => (&t.background, 8),
         };

@@ -4,11 +4,13 @@
 //! `CI=true`. On failure the actual and a difference image are written next to the golden.
 //!
 //! Thresholds: on the device that blessed them the images are bit-identical (the whole pipeline
-//! is deterministic), so any real change shows. Across devices, rasterisers differ in which
-//! pixels on a sphere's silhouette are covered and in the last bit of shading; such edge
-//! pixels are a small share of a 128x128 frame. A FLIP mean of 0.02 (well under the 0.05 at
-//! which faint grain becomes visible, see compare::DEFAULT_THRESHOLD) and a 99th percentile of
-//! 0.5 allow those edge pixels and nothing larger.
+//! is deterministic), so any real change shows. Across devices the last bits of the float
+//! arithmetic differ (fused multiply-adds, transcendental functions), which moves a few pixels
+//! at sphere rims and the smoothed fluid surface. Measured against these lavapipe goldens on an
+//! NVIDIA H100 (and before the compute renderer, an H200): FLIP mean at most 0.0053 and 99th
+//! percentile at most 0.037 over every golden. A mean limit of 0.01 and a p99 limit of 0.1
+//! keep about twice that margin, well under the 0.05 mean at which faint grain becomes visible
+//! (compare::DEFAULT_THRESHOLD), so anything a person would notice still fails.
 
 mod common;
 
@@ -20,8 +22,8 @@ use tidal::render::FrameRenderer;
 use tidal::scene::{Pass, Scene};
 use tidal::sim::{SimSetup, Simulation};
 
-const MEAN_LIMIT: f32 = 0.02;
-const P99_LIMIT: f32 = 0.5;
+const MEAN_LIMIT: f32 = 0.01;
+const P99_LIMIT: f32 = 0.1;
 
 /// `TIDAL_GOLDEN_DIR` points a prebuilt test binary at the goldens on another machine.
 fn golden_dir() -> PathBuf {

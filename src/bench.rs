@@ -28,6 +28,8 @@ pub struct BenchOptions {
     pub chart: Option<PathBuf>,
     /// The render pass timed with each frame (the paper timed its normal visualisation).
     pub pass: Pass,
+    /// `--set` overrides of the cube_drop scene.
+    pub set: Vec<String>,
 }
 
 #[derive(Clone, Debug, Serialize, serde::Deserialize)]
@@ -67,8 +69,8 @@ pub struct BenchReport {
 }
 
 /// The cube_drop scene at `n` particles (a paper-like falling cube).
-fn bench_scene(n: u32, width: u32, height: u32, pass: Pass) -> Result<Scene> {
-    let mut scene = Scene::load("cube_drop", &[])?;
+fn bench_scene(n: u32, width: u32, height: u32, pass: Pass, set: &[String]) -> Result<Scene> {
+    let mut scene = Scene::load("cube_drop", set)?;
     scene.set_particle_target(n);
     scene.render.width = width;
     scene.render.height = height;
@@ -79,8 +81,8 @@ fn bench_scene(n: u32, width: u32, height: u32, pass: Pass) -> Result<Scene> {
 
 /// Times `frames` frames of one step + render at `n` particles after a short warm-up, with
 /// GPU-only or hybrid hashing (cell ids from the CPU while the GPU renders, paper Figure 5).
-pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32, mode: Mode, pass: Pass) -> Result<SizeResult> {
-    let scene = bench_scene(n, width, height, pass)?;
+pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32, mode: Mode, opts: &BenchOptions) -> Result<SizeResult> {
+    let scene = bench_scene(n, width, height, opts.pass, &opts.set)?;
     let setup = SimSetup::from_scene(&scene, ctx.max_binding())?;
     let view = crate::run::frame_view(&scene, setup.spacing)?;
     let mut sim = Simulation::new(ctx, &setup)?;
@@ -272,7 +274,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
     let mut results = Vec::new();
     for n in sizes {
         for &m in modes {
-            let r = measure(&ctx, n, opts.frames, opts.width, opts.height, m, opts.pass)?;
+            let r = measure(&ctx, n, opts.frames, opts.width, opts.height, m, opts)?;
             eprintln!("bench: {} particles, {}: {:.3} ms per frame", r.particles, r.mode, r.frame_ms);
             results.push(r);
         }

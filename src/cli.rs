@@ -134,6 +134,9 @@ pub struct BenchArgs {
     /// Render pass timed with each frame (normals, as the paper timed, or fluid, ...).
     #[arg(long, default_value = "normals")]
     pub pass: String,
+    /// Override a key of the benchmarked cube_drop scene (repeatable), e.g. simulation.cells_per_h=2.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
 }
 
 /// Parses `WxH`.
@@ -163,6 +166,7 @@ impl BenchArgs {
             json: self.json,
             chart: self.chart,
             pass: self.pass.parse().map_err(|e: tidal::error::TidalError| e.to_string())?,
+            set: self.set,
         })
     }
 }

@@ -23,8 +23,17 @@ fn run_stage(ctx: &tidal::gpu::GpuContext, sim: &Simulation, stage: Stage) {
 
 #[test]
 fn stages_match_cpu_twin() {
+    stages_match(1);
+}
+
+#[test]
+fn stages_match_cpu_twin_with_half_h_cells() {
+    stages_match(2);
+}
+
+fn stages_match(cells_per_h: u32) {
     let ctx = ctx();
-    let c = Config { spacing: 0.06, ..Default::default() };
+    let c = Config { spacing: 0.06, cells_per_h, ..Default::default() };
     let n = 3000;
     let (pos, vel) = random_particles(&c, n, 7);
     let setup = setup(&c, pos.clone(), vel.clone());
@@ -96,8 +105,17 @@ fn stages_match_cpu_twin() {
 
 #[test]
 fn neighbour_search_matches_brute_force() {
+    brute_force(1);
+}
+
+#[test]
+fn neighbour_search_with_half_h_cells_matches_brute_force() {
+    brute_force(2);
+}
+
+fn brute_force(cells_per_h: u32) {
     let ctx = ctx();
-    let c = Config { spacing: 0.05, min: [-0.3, 0.0, 0.1], max: [0.5, 0.6, 0.8], ..Default::default() };
+    let c = Config { spacing: 0.05, min: [-0.3, 0.0, 0.1], max: [0.5, 0.6, 0.8], cells_per_h, ..Default::default() };
     let n = 2500;
     let (pos, vel) = random_particles(&c, n, 42);
     let setup = setup(&c, pos.clone(), vel.clone());

@@ -1,7 +1,7 @@
-// The uniform grid of paper eq. (3): cubic cells of edge h from domain_min.
+// The uniform grid of paper eq. (3): cubic cells of edge h (or h / 2) from domain_min.
 fn cell_coord(x: vec3<f32>) -> vec3<i32> {
     let dims = vec3<i32>(params.grid_dims.xyz);
-    let c = vec3<i32>(floor((x - params.domain_min.xyz) / params.h));
+    let c = vec3<i32>(floor((x - params.domain_min.xyz) / params.cell_size));
     return clamp(c, vec3<i32>(0), dims - vec3<i32>(1));
 }
 

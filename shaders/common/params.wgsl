@@ -18,8 +18,8 @@ struct Params {
     spiky_grad: f32,
     visc_lap: f32,
     walls: u32,
-    _pad0: u32,
-    _pad1: u32,
+    cell_size: f32,
+    cell_reach: u32,
 }
 
 const WG: u32 = @WG@u;

@@ -17,8 +17,9 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid
     let xi = pos_s[i].xyz;
     let ci = cell_coord(xi);
     var rho = 0.0;
-    for (var dz = -1; dz <= 1; dz++) {
-        for (var dy = -1; dy <= 1; dy++) {
+    let reach = i32(params.cell_reach);
+    for (var dz = -reach; dz <= reach; dz++) {
+        for (var dy = -reach; dy <= reach; dy++) {
             let r = row_slots(ci, dy, dz);
             for (var j = r.x; j < r.y; j++) {
                 let d = xi - pos_s[j].xyz;

@@ -10,7 +10,7 @@ use crate::gpu::types::SimParams;
 pub fn cell_coord(p: &SimParams, x: [f32; 3]) -> [i32; 3] {
     let mut c = [0i32; 3];
     for a in 0..3 {
-        let f = ((x[a] - p.domain_min[a]) / p.h).floor();
+        let f = ((x[a] - p.domain_min[a]) / p.cell_size).floor();
         let top = p.grid_dims[a].max(1) - 1;
         c[a] = f.max(0.0).min(top as f32) as i32;
     }

@@ -57,9 +57,10 @@ pub(crate) fn collect_flagged_with<T: Send>(
 /// skipping cells outside the grid: the visit order of every neighbour loop.
 pub fn neighbour_cells(p: &SimParams, c: [i32; 3]) -> impl Iterator<Item = u32> {
     let d = [p.grid_dims[0] as i32, p.grid_dims[1] as i32, p.grid_dims[2] as i32];
-    (-1i32..=1).flat_map(move |dz| {
-        (-1i32..=1).flat_map(move |dy| {
-            (-1i32..=1).filter_map(move |dx| {
+    let r = p.cell_reach as i32;
+    (-r..=r).flat_map(move |dz| {
+        (-r..=r).flat_map(move |dy| {
+            (-r..=r).filter_map(move |dx| {
                 let q = [c[0] + dx, c[1] + dy, c[2] + dz];
                 let inside = (0..3).all(|a| q[a] >= 0 && q[a] < d[a]);
                 inside.then(|| (q[0] + d[0] * (q[1] + d[1] * q[2])) as u32)

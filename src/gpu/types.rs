@@ -46,7 +46,10 @@ pub struct SimParams {
     pub visc_lap: f32,
     /// 1 if walls contribute to density, pressure and normals (boundary model), else 0.
     pub walls: u32,
-    pub _pad: [u32; 2],
+    /// Grid cell edge, m: h (the paper's eq. 3) or h / 2.
+    pub cell_size: f32,
+    /// Cells searched on each side of a particle's cell: ceil(h / cell_size), 1 or 2.
+    pub cell_reach: u32,
 }
 const _: () = assert!(std::mem::size_of::<SimParams>() == 128);
 

@@ -215,6 +215,9 @@ pub struct SimulationCfg {
     /// Wall boundary model on/off (docs/physics.md).
     pub walls: bool,
     pub hashing: Hashing,
+    /// Grid cells per smoothing radius: 1 (cells of edge h, the paper's eq. 3) or 2 (edge h/2:
+    /// 125 smaller cells searched, fewer candidates beyond h). Results are the same.
+    pub cells_per_h: u32,
 }
 
 impl Default for SimulationCfg {
@@ -230,6 +233,7 @@ impl Default for SimulationCfg {
             restitution: 0.0,
             walls: true,
             hashing: Hashing::Gpu,
+            cells_per_h: 1,
         }
     }
 }
@@ -812,6 +816,9 @@ impl Scene {
         c.range("simulation.cfl", sim.cfl, 0.0, 1.0, true)?;
         c.range("simulation.dt_max", sim.dt_max, 0.0, 1.0, true)?;
         c.range("simulation.restitution", sim.restitution, 0.0, 1.0, false)?;
+        if !(1..=2).contains(&sim.cells_per_h) {
+            return Err(c.err("simulation.cells_per_h", format!("{} is out of range; allowed: 1 or 2", sim.cells_per_h)));
+        }
         Ok(())
     }
 

@@ -18,7 +18,7 @@ pub struct SimSetup {
     pub spacing: f32,
 }
 
-/// Grid dimensions for a domain and smoothing radius: ceil(extent / h), at least 1.
+/// Grid dimensions for a domain and cell edge: ceil(extent / cell), at least 1.
 pub fn grid_dims(min: [f32; 3], max: [f32; 3], h: f32) -> [u32; 4] {
     let mut d = [1u32; 4];
     for a in 0..3 {
@@ -52,7 +52,9 @@ impl SimSetup {
     pub fn from_scene(scene: &Scene, max_binding: u64) -> Result<SimSetup> {
         let spacing = scene.spacing();
         let h = scene.smoothing_radius();
-        let dims = grid_dims(scene.domain.min, scene.domain.max, h);
+        let cells_per_h = scene.simulation.cells_per_h;
+        let cell_size = h / cells_per_h as f32;
+        let dims = grid_dims(scene.domain.min, scene.domain.max, cell_size);
         let count = scene.particle_count() as u64;
         let (max_particles, max_cells) = device_capacity(max_binding);
         let field = if scene.simulation.particles.is_some() { "simulation.particles" } else { "simulation.spacing" };
@@ -73,8 +75,8 @@ impl SimSetup {
                 &scene.origin,
                 field,
                 format!(
-                    "the grid needs {cells} cells of edge h = {h} m, more than this device's limit of {}; \
-                     use fewer particles or a smaller domain",
+                    "the grid needs {cells} cells of edge {cell_size} m, more than this device's limit of {}; \
+                     use fewer particles, a smaller domain or simulation.cells_per_h = 1",
                     max_cells.min(u32::MAX as u64)
                 ),
             ));
@@ -105,7 +107,8 @@ impl SimSetup {
             spiky_grad: kc.spiky_grad,
             visc_lap: kc.visc_lap,
             walls: sim.walls as u32,
-            _pad: [0; 2],
+            cell_size,
+            cell_reach: cells_per_h,
         };
         Ok(SimSetup {
             params,

@@ -44,6 +44,8 @@ pub struct Config {
     pub walls: bool,
     pub fps: f32,
     pub threshold: f32,
+    /// Grid cells per smoothing radius (1 or 2).
+    pub cells_per_h: u32,
 }
 
 impl Default for Config {
@@ -60,6 +62,7 @@ impl Default for Config {
             walls: true,
             fps: 30.0,
             threshold: 0.35,
+            cells_per_h: 1,
         }
     }
 }
@@ -72,7 +75,7 @@ pub fn params(c: &Config, n: usize) -> (SimParams, [[f32; 4]; WALL_TABLE_LEN], u
         domain_min: [c.min[0], c.min[1], c.min[2], 0.0],
         domain_max: [c.max[0], c.max[1], c.max[2], 0.0],
         gravity: [c.gravity[0], c.gravity[1], c.gravity[2], 0.0],
-        grid_dims: grid_dims(c.min, c.max, h),
+        grid_dims: grid_dims(c.min, c.max, h / c.cells_per_h as f32),
         h,
         mass: kernel::lattice_mass(1000.0, c.spacing, h),
         rest_density: 1000.0,
@@ -87,7 +90,8 @@ pub fn params(c: &Config, n: usize) -> (SimParams, [[f32; 4]; WALL_TABLE_LEN], u
         spiky_grad: kc.spiky_grad,
         visc_lap: kc.visc_lap,
         walls: c.walls as u32,
-        _pad: [0; 2],
+        cell_size: h / c.cells_per_h as f32,
+        cell_reach: c.cells_per_h,
     };
     (p, kernel::wall_table(h), substeps)
 }
@@ -184,6 +188,7 @@ pub fn box_params(min: [f32; 3], max: [f32; 3], spacing: f32, ratio: f32, walls:
         spiky_grad: k.spiky_grad,
         visc_lap: k.visc_lap,
         walls: u32::from(walls),
-        _pad: [0; 2],
+        cell_size: h,
+        cell_reach: 1,
     }
 }

@@ -1,6 +1,7 @@
 // Stage 2, sort: a deterministic counting sort by cell key. The histogram's atomic counts do
-// not depend on the order the atomics land in; the scatter's do, so afterwards every cell's
-// slots are sorted by particle index, which makes the result equal to a stable sort.
+// not depend on the order the atomics land in; the scatter's slots do, so afterwards every
+// particle ranks itself among its cell's particles by index, which makes the result equal to
+// a stable sort (per-particle work: no thread per cell, most of which are empty).
 // Then the particle data is gathered into sorted order.
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> keys: array<u32>;
@@ -15,6 +16,7 @@
 @group(0) @binding(10) var<storage, read_write> vel_s: array<vec4<f32>>;
 @group(0) @binding(11) var<storage, read_write> ids_s: array<u32>;
 @group(0) @binding(12) var<storage, read_write> keys_s: array<u32>;
+@group(0) @binding(13) var<storage, read_write> perm_tmp: array<u32>;
 
 @compute @workgroup_size(WG)
 fn histogram(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>,
@@ -35,31 +37,28 @@ fn scatter(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
     }
     let k = keys[i];
     let slot = offset[k] + atomicAdd(&cursor[k], 1u);
-    perm[slot] = i;
+    perm_tmp[slot] = i;
 }
 
-// One thread per cell: insertion sort of the cell's slots by particle index.
+// One thread per particle: its rank among the particles of its cell is the number of them
+// with a smaller index; that is its slot in a stable sort.
 @compute @workgroup_size(WG)
-fn sort_cells(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>,
-              @builtin(num_workgroups) nwg: vec3<u32>) {
-    let c = thread_index(wid, lid, nwg);
-    if (c >= params.grid_dims.w) {
+fn rank(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>,
+        @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = thread_index(wid, lid, nwg);
+    if (i >= params.num_particles) {
         return;
     }
-    let n = atomicLoad(&count[c]);
-    if (n < 2u) {
-        return;
-    }
-    let start = offset[c];
-    for (var a = start + 1u; a < start + n; a++) {
-        let v = perm[a];
-        var b = a;
-        while (b > start && perm[b - 1u] > v) {
-            perm[b] = perm[b - 1u];
-            b -= 1u;
+    let k = keys[i];
+    let start = offset[k];
+    let end = start + atomicLoad(&count[k]);
+    var r = 0u;
+    for (var s = start; s < end; s++) {
+        if (perm_tmp[s] < i) {
+            r += 1u;
         }
-        perm[b] = v;
     }
+    perm[start + r] = i;
 }
 
 @compute @workgroup_size(WG)

@@ -25,8 +25,9 @@ pub struct Buffers {
     pub offset: wgpu::Buffer,
     pub cursor: wgpu::Buffer,
     pub ranges: wgpu::Buffer,
-    /// Sorted slot -> particle index (current order).
+    /// Sorted slot -> particle index (current order), and the scatter's unordered version.
     pub perm: wgpu::Buffer,
+    pub perm_tmp: wgpu::Buffer,
     /// Sorted copies.
     pub pos_s: wgpu::Buffer,
     pub vel_s: wgpu::Buffer,
@@ -74,6 +75,7 @@ impl Buffers {
             cursor: storage_buffer(ctx, "tidal.cursor", cells * 4),
             ranges: storage_buffer(ctx, "tidal.ranges", cells * 8),
             perm: storage_buffer(ctx, "tidal.perm", n * 4),
+            perm_tmp: storage_buffer(ctx, "tidal.perm_tmp", n * 4),
             pos_s: storage_buffer(ctx, "tidal.pos_s", n * 16),
             vel_s: storage_buffer(ctx, "tidal.vel_s", n * 16),
             ids_s: storage_buffer(ctx, "tidal.ids_s", n * 4),

@@ -141,7 +141,7 @@ impl Simulation {
         });
         match stage {
             Stage::Cells => self.cells.dispatch(&mut pass, n, self.max_dim),
-            Stage::Sort => self.sort.encode(&mut pass, n, cells, self.max_dim),
+            Stage::Sort => self.sort.encode(&mut pass, n, self.max_dim),
             Stage::Ranges => self.ranges.dispatch(&mut pass, cells, self.max_dim),
             Stage::Density => self.density.dispatch(&mut pass, n, self.max_dim),
             Stage::Normals => self.normals.dispatch(&mut pass, n, self.max_dim),

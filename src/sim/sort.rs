@@ -1,5 +1,5 @@
-//! Stage 2, sort: deterministic counting sort by cell (histogram, prefix sum, scatter, per-cell
-//! sort by particle index) and the gather of particle data into sorted order.
+//! Stage 2, sort: deterministic counting sort by cell (histogram, prefix sum, scatter, each
+//! particle's rank in its cell by index) and the gather of particle data into sorted order.
 //! CPU twin: `crate::cpu::sort`.
 
 use super::{buffers::Buffers, Stage};
@@ -11,7 +11,7 @@ pub struct Sort {
     scan_blocks: Vec<Kernel>,
     scan_add: Vec<Kernel>,
     scatter: Kernel,
-    sort_cells: Kernel,
+    rank: Kernel,
     reorder: Kernel,
     scan_n: Vec<u32>,
 }
@@ -28,15 +28,15 @@ impl Sort {
             "tidal.sort.scatter",
             "scatter",
             wg,
-            &[(0, &b.params), (1, &b.keys), (3, &b.offset), (4, &b.cursor), (5, &b.perm)],
+            &[(0, &b.params), (1, &b.keys), (3, &b.offset), (4, &b.cursor), (13, &b.perm_tmp)],
         )?;
-        let sort_cells = Kernel::new(
+        let rank = Kernel::new(
             ctx,
             &m,
-            "tidal.sort.sort_cells",
-            "sort_cells",
+            "tidal.sort.rank",
+            "rank",
             wg,
-            &[(0, &b.params), (2, &b.count), (3, &b.offset), (5, &b.perm)],
+            &[(0, &b.params), (1, &b.keys), (2, &b.count), (3, &b.offset), (5, &b.perm), (13, &b.perm_tmp)],
         )?;
         let reorder = Kernel::new(
             ctx,
@@ -90,7 +90,7 @@ impl Sort {
             }
         }
         let scan_n = levels.iter().map(|l| l.n).collect();
-        Ok(Sort { histogram, scan_blocks, scan_add, scatter, sort_cells, reorder, scan_n })
+        Ok(Sort { histogram, scan_blocks, scan_add, scatter, rank, reorder, scan_n })
     }
 
     /// Clears the per-cell counters; must be recorded before the sort pass.
@@ -99,7 +99,7 @@ impl Sort {
         enc.clear_buffer(&b.cursor, 0, None);
     }
 
-    pub fn encode(&self, pass: &mut wgpu::ComputePass<'_>, n: u32, cells: u32, max_dim: u32) {
+    pub fn encode(&self, pass: &mut wgpu::ComputePass<'_>, n: u32, max_dim: u32) {
         self.histogram.dispatch(pass, n, max_dim);
         for (k, n) in self.scan_blocks.iter().zip(&self.scan_n) {
             k.dispatch(pass, *n, max_dim);
@@ -109,7 +109,7 @@ impl Sort {
             k.dispatch(pass, self.scan_n[i], max_dim);
         }
         self.scatter.dispatch(pass, n, max_dim);
-        self.sort_cells.dispatch(pass, cells, max_dim);
+        self.rank.dispatch(pass, n, max_dim);
         self.reorder.dispatch(pass, n, max_dim);
     }
 }

@@ -66,15 +66,6 @@ fn shade(fc: vec2<f32>) -> vec4<f32> {
     return vec4<f32>(c, 1.0);
 }
 
-// Linear to sRGB transfer function (IEC 61966-2-1), as spheres.wgsl.
-fn srgb(c: f32) -> f32 {
-    let x = clamp(c, 0.0, 1.0);
-    if (x <= 0.0031308) {
-        return 12.92 * x;
-    }
-    return 1.055 * pow(x, 1.0 / 2.4) - 0.055;
-}
-
 @compute @workgroup_size(8, 8)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (!in_image(gid)) {

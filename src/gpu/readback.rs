@@ -19,12 +19,17 @@ pub fn read_buffer<T: bytemuck::Pod>(ctx: &GpuContext, buffer: &wgpu::Buffer, le
     let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("tidal.readback") });
     enc.copy_buffer_to_buffer(buffer, 0, &staging, 0, size);
     ctx.queue.submit([enc.finish()]);
-    map_blocking(ctx, &staging)?;
+    with_mapped(ctx, &staging, |bytes| bytemuck::cast_slice::<u8, T>(bytes).to_vec())
+}
+
+/// Maps `buffer` for reading, waits, hands its bytes to `f` and unmaps it again.
+pub fn with_mapped<T>(ctx: &GpuContext, buffer: &wgpu::Buffer, f: impl FnOnce(&[u8]) -> T) -> Result<T> {
+    map_blocking(ctx, buffer)?;
     let out = {
-        let view = staging.slice(..).get_mapped_range().map_err(|e| TidalError::Device(format!("mapped range: {e}")))?;
-        bytemuck::cast_slice::<u8, T>(&view).to_vec()
+        let view = buffer.slice(..).get_mapped_range().map_err(|e| TidalError::Device(format!("mapped range: {e}")))?;
+        f(&view)
     };
-    staging.unmap();
+    buffer.unmap();
     Ok(out)
 }
 

@@ -8,6 +8,7 @@ pub const PARAMS: &str = include_str!("../../shaders/common/params.wgsl");
 pub const GRID: &str = include_str!("../../shaders/common/grid.wgsl");
 pub const KERNEL: &str = include_str!("../../shaders/common/kernel.wgsl");
 pub const NEIGHBOURS: &str = include_str!("../../shaders/common/neighbours.wgsl");
+pub const COLOR: &str = include_str!("../../shaders/common/color.wgsl");
 /// The fluid renderer's uniform, helpers and environment (shaders/render/fluid_common.wgsl).
 pub const FLUID_COMMON: &str = include_str!("../../shaders/render/fluid_common.wgsl");
 /// Texture bindings and per-pixel helpers of the fluid post kernels (compute, 8x8 per group).
@@ -59,7 +60,7 @@ pub fn all() -> Vec<ShaderSource> {
         sim_shader!("normals", "sim/normals.wgsl", [PARAMS, GRID, KERNEL, NEIGHBOURS], workgroup_size()),
         sim_shader!("forces", "sim/forces.wgsl", [PARAMS, GRID, KERNEL, NEIGHBOURS], workgroup_size()),
         sim_shader!("integrate", "sim/integrate.wgsl", [PARAMS, GRID], workgroup_size()),
-        sim_shader!("spheres", "render/spheres.wgsl", [], workgroup_size()),
+        sim_shader!("spheres", "render/spheres.wgsl", [COLOR], workgroup_size()),
         sim_shader!("background", "render/background.wgsl", [FLUID_COMMON, FLUID_POST], workgroup_size()),
         sim_shader!("depth", "render/depth.wgsl", [FLUID_COMMON, FLUID_SPLAT], workgroup_size()),
         sim_shader!("thickness", "render/thickness.wgsl", [FLUID_COMMON, FLUID_SPLAT], workgroup_size()),
@@ -68,7 +69,7 @@ pub fn all() -> Vec<ShaderSource> {
         sim_shader!("smooth_bilateral", "render/smooth_bilateral.wgsl", [FLUID_COMMON, FLUID_POST], workgroup_size()),
         sim_shader!("curvature_flow", "render/curvature_flow.wgsl", [FLUID_COMMON, FLUID_POST], workgroup_size()),
         sim_shader!("fluid_normals", "render/fluid_normals.wgsl", [FLUID_COMMON, FLUID_POST], workgroup_size()),
-        sim_shader!("shade", "render/shade.wgsl", [FLUID_COMMON, FLUID_POST], workgroup_size()),
+        sim_shader!("shade", "render/shade.wgsl", [FLUID_COMMON, FLUID_POST, COLOR], workgroup_size()),
     ]
 }
 

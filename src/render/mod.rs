@@ -241,12 +241,7 @@ impl Renderer {
 
     /// Maps the staging buffer after the encoder from `encode` was submitted.
     pub fn read_frame(&self, ctx: &GpuContext) -> Result<Image> {
-        readback::map_blocking(ctx, &self.staging)?;
-        let rgba = {
-            let data = self.staging.slice(..).get_mapped_range().map_err(|e| TidalError::Device(format!("mapped range: {e}")))?;
-            data.to_vec()
-        };
-        self.staging.unmap();
+        let rgba = readback::with_mapped(ctx, &self.staging, |data| data.to_vec())?;
         Ok(Image { width: self.width, height: self.height, rgba })
     }
 }

@@ -511,12 +511,7 @@ impl FluidRenderer {
 
     /// Maps the staging buffer after the encoder from `encode` was submitted.
     pub fn read_frame(&self, ctx: &GpuContext) -> Result<Image> {
-        readback::map_blocking(ctx, &self.staging)?;
-        let rgba = {
-            let data = self.staging.slice(..).get_mapped_range().map_err(|e| TidalError::Device(format!("mapped range: {e}")))?;
-            readback::unpad_rows(&data, self.width, self.height, 4)
-        };
-        self.staging.unmap();
+        let rgba = readback::with_mapped(ctx, &self.staging, |data| readback::unpad_rows(data, self.width, self.height, 4))?;
         Ok(Image { width: self.width, height: self.height, rgba })
     }
 
@@ -551,12 +546,7 @@ impl FluidRenderer {
             wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
         );
         ctx.queue.submit([enc.finish()]);
-        readback::map_blocking(ctx, &staging)?;
-        let bytes = {
-            let data = staging.slice(..).get_mapped_range().map_err(|e| TidalError::Device(format!("mapped range: {e}")))?;
-            readback::unpad_rows(&data, w, h, bpp)
-        };
-        staging.unmap();
+        let bytes = readback::with_mapped(ctx, &staging, |data| readback::unpad_rows(data, w, h, bpp))?;
         Ok(if bpp == 4 {
             bytes.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()
         } else {

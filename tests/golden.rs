@@ -76,16 +76,7 @@ fn goldens_from_fixed_particles() {
     let vel = vec![[0.0f32; 4]; pos.len()];
     let sim = Simulation::new(&ctx, &setup(&c, pos, vel)).unwrap();
     let mut failures = Vec::new();
-    for pass in [
-        Pass::Normals,
-        Pass::Surface,
-        Pass::NormalsSigned,
-        Pass::Fluid,
-        Pass::Depth,
-        Pass::Thickness,
-        Pass::SmoothedDepth,
-        Pass::FluidNormals,
-    ] {
+    for pass in Pass::ALL {
         let scene = fixed_scene(pass);
         let img = render(&ctx, &scene, &sim, s);
         check(&format!("fixed_{}", pass.as_str()), &img, &mut failures);

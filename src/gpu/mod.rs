@@ -61,6 +61,22 @@ impl Kernel {
         workgroup_size: u32,
         bindings: &[(u32, &wgpu::Buffer)],
     ) -> Result<Kernel> {
+        let entries: Vec<_> = bindings
+            .iter()
+            .map(|(b, buf)| wgpu::BindGroupEntry { binding: *b, resource: buf.as_entire_binding() })
+            .collect();
+        Kernel::with_entries(ctx, module, label, entry, workgroup_size, &entries)
+    }
+
+    /// Like `new`, with any bind group entries (textures too).
+    pub fn with_entries(
+        ctx: &GpuContext,
+        module: &wgpu::ShaderModule,
+        label: &str,
+        entry: &str,
+        workgroup_size: u32,
+        entries: &[wgpu::BindGroupEntry<'_>],
+    ) -> Result<Kernel> {
         let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let pipeline = ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some(label),
@@ -71,15 +87,7 @@ impl Kernel {
             cache: None,
         });
         let layout = pipeline.get_bind_group_layout(0);
-        let entries: Vec<_> = bindings
-            .iter()
-            .map(|(b, buf)| wgpu::BindGroupEntry { binding: *b, resource: buf.as_entire_binding() })
-            .collect();
-        let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some(label),
-            layout: &layout,
-            entries: &entries,
-        });
+        let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(label), layout: &layout, entries });
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(crate::error::TidalError::Shader { name: label.to_string(), msg: e.to_string() });
         }

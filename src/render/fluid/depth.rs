@@ -5,18 +5,17 @@
 //! (there is no z-buffer) and its result does not depend on the order the atomics land; a
 //! per-pixel kernel resolves it into the R32Float linear depth (`BACKGROUND_DEPTH` elsewhere).
 
-use super::{checked, own_layout_kernel, per_pixel, timed, view_of, Shared, Targets};
+use super::{per_pixel, timed, view_of, Shared, Targets};
 use crate::error::Result;
 use crate::gpu::timer::GpuTimer;
-use crate::gpu::{dispatch_size, shader, GpuContext};
+use crate::gpu::{shader, GpuContext, Kernel};
 use crate::sim::Simulation;
 
 /// A splat kernel and its resolve, shared by the depth and thickness passes: `splat` (uniform,
 /// positions, the atomic buffer) and `resolve` (uniform, the atomic buffer, the output texture).
 pub(crate) struct Splat {
-    splat: (wgpu::ComputePipeline, wgpu::BindGroup),
-    resolve: (wgpu::ComputePipeline, wgpu::BindGroup),
-    workgroup_size: u32,
+    splat: Kernel,
+    resolve: Kernel,
     max_dim: u32,
 }
 
@@ -25,41 +24,37 @@ impl Splat {
         let src = shader::find(name)?;
         let module = src.module(ctx)?;
         let out_view = view_of(out);
-        checked(ctx, name, || Splat {
-            splat: own_layout_kernel(
-                ctx,
-                &module,
-                &format!("tidal.fluid.{name}.splat"),
-                "splat",
-                &[
-                    wgpu::BindGroupEntry { binding: 0, resource: shared.uniform.as_entire_binding() },
-                    wgpu::BindGroupEntry { binding: 1, resource: sim.buffers.pos.as_entire_binding() },
-                    wgpu::BindGroupEntry { binding: 2, resource: key.as_entire_binding() },
-                ],
-            ),
-            resolve: own_layout_kernel(
-                ctx,
-                &module,
-                &format!("tidal.fluid.{name}.resolve"),
-                "resolve",
-                &[
-                    wgpu::BindGroupEntry { binding: 0, resource: shared.uniform.as_entire_binding() },
-                    wgpu::BindGroupEntry { binding: 2, resource: key.as_entire_binding() },
-                    wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&out_view) },
-                ],
-            ),
-            workgroup_size: src.workgroup_size,
-            max_dim: ctx.limits.max_compute_workgroups_per_dimension,
-        })
+        let splat = Kernel::with_entries(
+            ctx,
+            &module,
+            &format!("tidal.fluid.{name}.splat"),
+            "splat",
+            src.workgroup_size,
+            &[
+                wgpu::BindGroupEntry { binding: 0, resource: shared.uniform.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: sim.buffers.pos.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 2, resource: key.as_entire_binding() },
+            ],
+        )?;
+        let resolve = Kernel::with_entries(
+            ctx,
+            &module,
+            &format!("tidal.fluid.{name}.resolve"),
+            "resolve",
+            8,
+            &[
+                wgpu::BindGroupEntry { binding: 0, resource: shared.uniform.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 2, resource: key.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&out_view) },
+            ],
+        )?;
+        Ok(Splat { splat, resolve, max_dim: ctx.limits.max_compute_workgroups_per_dimension })
     }
 
     /// Records the splat over `particles` threads, then the resolve over the image.
     pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, particles: u32, size: (u32, u32)) {
-        let (x, y) = dispatch_size(particles, self.workgroup_size, self.max_dim);
-        pass.set_pipeline(&self.splat.0);
-        pass.set_bind_group(0, &self.splat.1, &[]);
-        pass.dispatch_workgroups(x, y, 1);
-        per_pixel(pass, &self.resolve.0, &self.resolve.1, size);
+        self.splat.dispatch(pass, particles, self.max_dim);
+        per_pixel(pass, &self.resolve.pipeline, &self.resolve.bind_group, size);
     }
 }
 

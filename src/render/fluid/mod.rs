@@ -334,26 +334,6 @@ pub(crate) fn per_pixel(pass: &mut wgpu::ComputePass<'_>, pipeline: &wgpu::Compu
     pass.dispatch_workgroups(size.0.div_ceil(8), size.1.div_ceil(8), 1);
 }
 
-/// A compute pipeline of `entry` with its own (derived) layout and a bind group of `entries`.
-pub(crate) fn own_layout_kernel(
-    ctx: &GpuContext,
-    module: &wgpu::ShaderModule,
-    label: &str,
-    entry: &str,
-    entries: &[wgpu::BindGroupEntry<'_>],
-) -> (wgpu::ComputePipeline, wgpu::BindGroup) {
-    let pipeline = ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: Some(label),
-        layout: None,
-        module,
-        entry_point: Some(entry),
-        compilation_options: Default::default(),
-        cache: None,
-    });
-    let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(label), layout: &pipeline.get_bind_group_layout(0), entries });
-    (pipeline, bind_group)
-}
-
 /// The screen-space fluid renderer: owns its targets and pipelines; reads `sim.buffers.pos`.
 pub struct FluidRenderer {
     pub width: u32,

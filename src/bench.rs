@@ -91,14 +91,14 @@ pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32, m
     let warmup = 3;
     let mut wall = 0.0f64;
     let mut totals: Vec<(String, f64)> = Vec::new();
-    let hasher = HybridHasher::new(ctx, &sim);
+    let hasher = (mode == Mode::Hybrid).then(|| HybridHasher::new(ctx, &sim));
     let mut keys_ready = false;
     for f in 0..warmup + frames {
         let t0 = Instant::now();
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         sim.encode_steps_from(&mut enc, 1, keys_ready, timer.as_mut());
-        if mode == Mode::Hybrid {
-            hasher.encode_copy(&mut enc, &sim);
+        if let Some(h) = &hasher {
+            h.encode_copy(&mut enc, &sim);
         }
         let steps = ctx.queue.submit([enc.finish()]);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
@@ -108,8 +108,11 @@ pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32, m
         }
         let t_render = Instant::now();
         ctx.queue.submit([enc.finish()]);
-        let cpu_ms = if mode == Mode::Hybrid { Some(hasher.hash_on_cpu(ctx, &sim, steps, t_render)?.cpu_cells_ms) } else { None };
-        keys_ready = mode == Mode::Hybrid;
+        let cpu_ms = match &hasher {
+            Some(h) => Some(h.hash_on_cpu(ctx, &sim, steps, t_render)?.cpu_cells_ms),
+            None => None,
+        };
+        keys_ready = hasher.is_some();
         ctx.wait()?;
         let dt = t0.elapsed().as_secs_f64() * 1e3;
         let mut stages: Vec<(&'static str, f64)> = match timer.as_mut() {

@@ -171,7 +171,8 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
     if let Some(e) = job.exporter.as_mut() {
         e.init()?;
     }
-    let hasher = HybridHasher::new(ctx, &sim);
+    // The host-visible copy of the positions exists only when hybrid hashing can run.
+    let hasher = (scene.simulation.hashing != HashingCfg::Gpu).then(|| HybridHasher::new(ctx, &sim));
     let mut hashing = Hashing::new(scene.simulation.hashing);
     let mut hashing_notes: Vec<String> = Vec::new();
     let mut keys_ready = false;
@@ -203,9 +204,9 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
             }
             // Hybrid: copy the positions out behind the steps, so the CPU can hash them while
             // the GPU renders (paper Figure 5).
-            let hybrid_next = f + 1 < frames && hashing.mode_for(f + 1) == Mode::Hybrid;
-            if hybrid_next {
-                hasher.encode_copy(&mut enc, &sim);
+            let hybrid = hasher.as_ref().filter(|_| f + 1 < frames && hashing.mode_for(f + 1) == Mode::Hybrid);
+            if let Some(h) = hybrid {
+                h.encode_copy(&mut enc, &sim);
             }
             let steps_submission = ctx.queue.submit([enc.finish()]);
             let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("tidal.render") });
@@ -215,9 +216,11 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
             }
             let t_render = Instant::now();
             ctx.queue.submit([enc.finish()]);
-            let hybrid_timing =
-                if hybrid_next { Some(hasher.hash_on_cpu(ctx, &sim, steps_submission, t_render)?) } else { None };
-            keys_ready = hybrid_next;
+            let hybrid_timing = match hybrid {
+                Some(h) => Some(h.hash_on_cpu(ctx, &sim, steps_submission, t_render)?),
+                None => None,
+            };
+            keys_ready = hybrid.is_some();
             let image = renderer.read_frame(ctx)?;
             let render_done_s = t_render.elapsed().as_secs_f64();
             let gpu_wait_ms = t_frame.elapsed().as_secs_f64() * 1e3;

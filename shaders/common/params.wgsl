@@ -29,6 +29,12 @@ struct Params {
 
 @group(0) @binding(0) var<uniform> params: Params;
 
+// The time step of the current substep (s). Every stage reads dt through this function, so the
+// adaptive step can move it from the uniform into GPU-written state in one place.
+fn time_step() -> f32 {
+    return params.dt;
+}
+
 // Whether x is neither infinite nor NaN (stages flag what they cannot store: FLAG_* in the prelude).
 fn finite(x: f32) -> bool {
     return (bitcast<u32>(x) & 0x7f800000u) != 0x7f800000u;

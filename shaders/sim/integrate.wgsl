@@ -21,8 +21,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid
     }
     let x0 = pos_s[k];
     let v0 = vel_s[k];
-    var v = v0.xyz + accel[k].xyz * params.dt;
-    var x = x0.xyz + v * params.dt;
+    var v = v0.xyz + accel[k].xyz * time_step();
+    var x = x0.xyz + v * time_step();
     for (var a = 0u; a < 3u; a++) {
         if (x[a] < params.domain_min[a]) {
             x[a] = params.domain_min[a];

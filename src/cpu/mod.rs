@@ -138,6 +138,11 @@ impl CpuSim {
         }
     }
 
+    /// The time step of the next substep (s); stages take it as an argument.
+    pub fn dt(&self) -> f32 {
+        self.params.dt
+    }
+
     fn run_to_normals(&self) -> Analysed {
         let p = &self.params;
         let keys = cells::cells(p, &self.pos);

@@ -234,6 +234,16 @@ impl Kernel {
         pass.dispatch_workgroups(x, y, 1);
     }
 
+    /// Records a dispatch whose workgroup counts a GPU stage wrote into `args` at `offset`
+    /// (three u32: x, y, z; `dispatch_size`'s 2D shape for 1D work, or 0 to skip). Loops that
+    /// the GPU ends itself (solver iterations, substeps up to the frame's end) use it, so the
+    /// host never waits on a decision.
+    pub fn dispatch_indirect(&self, pass: &mut wgpu::ComputePass<'_>, args: &wgpu::Buffer, offset: u64) {
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, &self.bind_group, &[]);
+        pass.dispatch_workgroups_indirect(args, offset);
+    }
+
     /// Records a dispatch of a 2D kernel (one thread per pixel) over a `size` image.
     pub fn dispatch_pixels(&self, pass: &mut wgpu::ComputePass<'_>, size: (u32, u32)) {
         self.dispatch_pixels_with(pass, &self.bind_group, size);

@@ -80,8 +80,17 @@ pub struct RenderArgs {
     pub hashing: Option<String>,
     /// Delete the old frames, caches and manifests of the output folders before writing (needed
     /// to reuse a folder that holds another scene's frames).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     pub overwrite: bool,
+    /// Write a checkpoint of the simulation every K frames (and at least every 10 minutes) into
+    /// OUT/<scene>/checkpoint/, and when a signal stops the run; 0 or never turns them off.
+    #[arg(long, value_name = "K", default_value = "50", value_parser = tidal::checkpoint::Policy::parse)]
+    pub checkpoint_every: tidal::checkpoint::Policy,
+    /// Continue an interrupted run of the same scene (same --set values) from its last
+    /// checkpoint: frames already written are kept, the rest are written (and a --video is
+    /// rebuilt from all the frames).
+    #[arg(long)]
+    pub resume: bool,
 }
 
 #[derive(Args, Debug)]

@@ -6,6 +6,7 @@
 
 pub mod bench;
 pub mod chart;
+pub mod checkpoint;
 pub mod compare;
 pub mod cpu;
 pub mod driver;

@@ -213,7 +213,9 @@ fn render(args: cli::RenderArgs) -> anyhow::Result<ExitCode> {
     let mode = args.progress;
     let scene = scene_for(&args)?;
     // The outputs, checked before any simulation: ffmpeg and its encoder, folders, locks, manifests.
-    let job = RenderJob::new(scene, &OutputOptions { overwrite: args.overwrite })?;
+    let mut job = RenderJob::new(scene, &OutputOptions { overwrite: args.overwrite })?;
+    job.checkpoints = args.checkpoint_every;
+    job.resume = args.resume;
     let (ev_tx, ev_rx) = crossbeam_channel::unbounded::<Event>();
     let (cmd_tx, cmd_rx) = crossbeam_channel::unbounded::<Ctl>();
     // From here a signal stops the run after the frame in flight; a second one at once.

@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use crossbeam_channel::{Receiver, Sender};
 
+use crate::checkpoint::{self, Policy, Schedule};
 use crate::driver::{FrameDriver, FrameRequest, FrameResult};
 use crate::error::{Result, TidalError};
 use crate::gpu::GpuContext;
@@ -21,6 +22,9 @@ pub struct RenderJob {
     pub scene: Scene,
     /// Every output of the run (PNG frames, video, particle caches), checked and locked.
     pub outputs: Outputs,
+    /// When to write checkpoints (`--checkpoint-every`), and whether to continue from the last one.
+    pub checkpoints: Policy,
+    pub resume: bool,
 }
 
 impl RenderJob {
@@ -28,7 +32,7 @@ impl RenderJob {
     /// simulation, when an output cannot be written or its folder is taken (see `Outputs`).
     pub fn new(scene: Scene, opts: &OutputOptions) -> Result<RenderJob> {
         let outputs = Outputs::from_scene(&scene, opts)?;
-        Ok(RenderJob { scene, outputs })
+        Ok(RenderJob { scene, outputs, checkpoints: Policy::default(), resume: false })
     }
 
     /// `<out_root>/<scene>/<pass>`.
@@ -97,6 +101,7 @@ pub fn preview(image: &Image, max: u32) -> Preview {
 
 /// A run in progress: the driver, the outputs and what the summary needs.
 struct Running<'a, 'c> {
+    ctx: &'c GpuContext,
     scene: &'a Scene,
     outputs: &'a mut Outputs,
     driver: FrameDriver<'c>,
@@ -107,6 +112,10 @@ struct Running<'a, 'c> {
     last_health: Option<Instant>,
     notes_sent: usize,
     written: u32,
+    /// The first frame this run simulates (0, or the resumed checkpoint's).
+    first: u32,
+    /// The checkpoint folder and schedule, when checkpoints are on.
+    checkpoints: Option<(PathBuf, Schedule)>,
 }
 
 impl Running<'_, '_> {
@@ -159,6 +168,28 @@ impl Running<'_, '_> {
         Ok(())
     }
 
+    /// Writes the checkpoint of the state at the start of frame `f` (all earlier substeps are
+    /// queued; the readback waits for them), records it in the manifests and prunes old ones.
+    fn checkpoint(&mut self, f: u32) -> Result<Option<PathBuf>> {
+        let Some((dir, sched)) = self.checkpoints.as_mut() else { return Ok(None) };
+        let sim = &self.driver.sim;
+        let sections = sim.save_state(self.ctx)?;
+        let meta = checkpoint::Meta {
+            scene: self.scene,
+            particles: sim.num_particles(),
+            device: &self.ctx.info.name,
+            engine: sim.engine_name(),
+            frame: f,
+            steps: sim.steps,
+            time: sim.steps as f64 * sim.params.dt as f64,
+        };
+        let path = checkpoint::write(dir, &meta, &sections)?;
+        self.outputs.record_checkpoint(crate::output::manifest::Checkpoint { frame: f, path: path.clone() })?;
+        checkpoint::prune(dir, self.outputs.recorded())?;
+        sched.written(f);
+        Ok(Some(path))
+    }
+
     /// Collects the frame in flight and writes it.
     fn drain(&mut self) -> Result<()> {
         for r in self.driver.finish()? {
@@ -171,16 +202,18 @@ impl Running<'_, '_> {
     /// it stopped early.
     fn frames(&mut self, commands: &Receiver<Command>, substeps: u32) -> Result<bool> {
         let mut paused = false;
-        for f in 0..self.scene.output.frames {
+        for f in self.first..self.scene.output.frames {
             // Commands: stop after the frame in flight, pause between frames.
             loop {
                 let cmd = if paused { Some(commands.recv().unwrap_or(Command::Stop)) } else { commands.try_recv().ok() };
                 match cmd {
                     Some(Command::Stop) => {
-                        // Stop after the frame in flight: it is collected and written whole.
-                        // (Checkpoint hook: the state at the start of frame f belongs here,
-                        // recorded with `outputs.record_checkpoint`.)
+                        // Stop after the frame in flight: it is collected and written whole,
+                        // and the state at the start of frame f is checkpointed.
                         self.drain()?;
+                        if let Some(p) = self.checkpoint(f)? {
+                            let _ = self.events.send(Event::Log(format!("checkpoint: frame {f} in {} (--resume continues from it)", p.display())));
+                        }
                         return Ok(true);
                     }
                     Some(Command::Pause) => {
@@ -190,6 +223,9 @@ impl Running<'_, '_> {
                     Some(Command::Resume) => paused = false,
                     None => break,
                 }
+            }
+            if self.checkpoints.as_ref().is_some_and(|(_, s)| s.due(f)) {
+                self.checkpoint(f)?;
             }
             let req = self.request(f, substeps);
             for r in self.driver.submit(req)? {
@@ -230,18 +266,30 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
     let frames = scene.output.frames;
     let _ = events.send(Event::Started(run_info(ctx, scene, &setup, pass_dir.clone())));
     let outputs = &mut job.outputs;
-    let driver = match FrameDriver::new(ctx, &setup, view, scene.render.width, scene.render.height, scene.simulation.hashing) {
+    let ck_dir = checkpoint::dir_for(scene);
+    let use_ck = job.checkpoints.enabled() && outputs.has_folders();
+    let started = (|| {
+        let mut driver = FrameDriver::new(ctx, &setup, view, scene.render.width, scene.render.height, scene.simulation.hashing)?;
+        let mut first = 0;
+        if job.resume {
+            first = resume(ctx, scene, &mut driver, outputs, events)?;
+        }
+        outputs.begin(&RunStart { scene, first_frame: first, frames, adapter: &ctx.info.name })?;
+        if !job.resume {
+            // A fresh run of the scene starts over: older checkpoints are not of its frames.
+            checkpoint::clear(&ck_dir)?;
+        }
+        Ok((driver, first))
+    })();
+    let (driver, first) = match started {
         Ok(d) => d,
         Err(e) => {
             let _ = outputs.finish(RunEnd::Failed);
             return Err(e);
         }
     };
-    if let Err(e) = outputs.begin(&RunStart { scene, first_frame: 0, frames, adapter: &ctx.info.name }) {
-        let _ = outputs.finish(RunEnd::Failed);
-        return Err(e);
-    }
     let mut r = Running {
+        ctx,
         scene,
         outputs,
         driver,
@@ -251,14 +299,15 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
         stats: StageStats::default(),
         last_health: None,
         notes_sent: 0,
-        written: 0,
+        written: first,
+        first,
+        checkpoints: use_ck.then(|| (ck_dir.clone(), Schedule::new(job.checkpoints, first))),
     };
     let result = r.frames(commands, setup.substeps);
     let mut notes = r.driver.hashing.notes.clone();
     notes.extend(r.driver.hashing.overlap_note());
     let (written, stats) = (r.written, std::mem::take(&mut r.stats));
     // Finish every output even after an error, so frames already written stay whole.
-    // (Checkpoint hook: the final checkpoint of a stopped run is written before this.)
     let end = match &result {
         Err(_) => RunEnd::Failed,
         Ok(true) => RunEnd::Stopped,
@@ -277,6 +326,31 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
         timings: stats.means(),
         notes,
     })
+}
+
+/// `--resume`: restores the newest checkpoint whose earlier frames are on disk in every output
+/// folder; returns the frame to continue at. Checked before anything is written.
+fn resume(ctx: &GpuContext, scene: &Scene, driver: &mut FrameDriver<'_>, outputs: &Outputs, events: &Sender<Event>) -> Result<u32> {
+    if !outputs.has_folders() {
+        return Err(TidalError::Usage(
+            "--resume needs an output folder to continue (PNG frames or particle caches); this run writes only a video".into(),
+        ));
+    }
+    if scene.output.video.is_some() && !scene.output.png {
+        return Err(TidalError::Usage(
+            "--resume with --video needs the PNG frames (output.png = true, no --no-frames): the video is rebuilt from them".into(),
+        ));
+    }
+    let sim = &mut driver.sim;
+    let ck = checkpoint::find_for_resume(scene, &ctx.info.name, sim.engine_name(), sim.num_particles(), outputs.resume_limit())?;
+    sim.restore_state(ctx, &ck.sections, ck.header.steps)?;
+    let f = ck.header.frame;
+    let _ = events.send(Event::Log(format!(
+        "resuming at frame {f} from {} (frames 0..{f} kept{})",
+        ck.path.display(),
+        if scene.output.video.is_some() { "; the video is rebuilt from them" } else { "" }
+    )));
+    Ok(f)
 }
 
 /// Converts a read-back GPU state into an exported frame (current buffer order, with ids).

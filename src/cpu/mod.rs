@@ -205,3 +205,42 @@ impl CpuSim {
         self.flags |= a.flags;
     }
 }
+
+/// Checkpoints: the twin's whole state as named byte sections (little-endian, as in memory).
+impl CpuSim {
+    pub fn save_state(&self) -> Vec<(String, Vec<u8>)> {
+        vec![
+            ("cpu.pos".into(), bytemuck::cast_slice(&self.pos).to_vec()),
+            ("cpu.vel".into(), bytemuck::cast_slice(&self.vel).to_vec()),
+            ("cpu.id".into(), bytemuck::cast_slice(&self.id).to_vec()),
+            ("cpu.dens".into(), bytemuck::cast_slice(&self.dens).to_vec()),
+            ("cpu.normal".into(), bytemuck::cast_slice(&self.normal).to_vec()),
+            ("cpu.flags".into(), self.flags.to_le_bytes().to_vec()),
+        ]
+    }
+
+    /// Puts back a `save_state`; the particle count must match.
+    pub fn restore_state(&mut self, sections: &[(String, Vec<u8>)]) -> crate::error::Result<()> {
+        fn take<T: bytemuck::Pod>(s: &[(String, Vec<u8>)], name: &str, n: usize) -> crate::error::Result<Vec<T>> {
+            let b = crate::sim::section(s, name)?;
+            if b.len() != n * std::mem::size_of::<T>() {
+                return Err(crate::error::TidalError::Other(format!(
+                    "checkpoint: `{name}` has {} bytes, {n} particles need {}",
+                    b.len(),
+                    n * std::mem::size_of::<T>()
+                )));
+            }
+            let mut v = vec![T::zeroed(); n];
+            bytemuck::cast_slice_mut::<T, u8>(&mut v).copy_from_slice(b);
+            Ok(v)
+        }
+        let n = self.pos.len();
+        self.pos = take(sections, "cpu.pos", n)?;
+        self.vel = take(sections, "cpu.vel", n)?;
+        self.id = take(sections, "cpu.id", n)?;
+        self.dens = take(sections, "cpu.dens", n)?;
+        self.normal = take(sections, "cpu.normal", n)?;
+        self.flags = take::<u32>(sections, "cpu.flags", 1)?[0];
+        Ok(())
+    }
+}

@@ -234,6 +234,23 @@ impl Outputs {
         self.list.iter_mut().filter_map(|o| o.take_timing()).collect()
     }
 
+    /// Whether some output writes a folder with a manifest (checkpoints and resume need one).
+    pub fn has_folders(&self) -> bool {
+        !self.folders.is_empty()
+    }
+
+    /// Frames `0..` this are on disk whole in every folder, as the manifests found when the
+    /// list was built say (an earlier run of the scene): where a resume may start at the latest.
+    pub fn resume_limit(&self) -> u32 {
+        let covered = |f: &Folder| f.previous.as_ref().filter(|m| m.frames.first == 0).map_or(0, |m| m.frames.next_frame);
+        self.folders.iter().map(covered).min().unwrap_or(0)
+    }
+
+    /// Frames before this are on disk whole in every folder, as this run's manifests record.
+    pub fn recorded(&self) -> u32 {
+        self.folders.iter().map(|f| f.manifest.as_ref().map_or(0, |m| m.frames.next_frame)).min().unwrap_or(0)
+    }
+
     /// Records a checkpoint in every manifest (the frame it starts and its file).
     pub fn record_checkpoint(&mut self, checkpoint: super::manifest::Checkpoint) -> Result<()> {
         for f in self.folders.iter_mut() {

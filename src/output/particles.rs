@@ -209,6 +209,31 @@ impl ParticleIndex {
         Arc::new(ParticleIndex { dir, entries: Mutex::new(BTreeMap::new()) })
     }
 
+    /// On a resume: takes the entries of frames before `first` from the `frames.json` an earlier
+    /// run of the scene left, so the index lists the whole clip again.
+    fn load_before(&self, first: u32) -> Result<()> {
+        let path = self.dir.join(INDEX_FILE);
+        let bytes = match std::fs::read(&path) {
+            Ok(b) => b,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+            Err(e) => return Err(TidalError::io(&path, e)),
+        };
+        let bad = |what: &str| TidalError::Other(format!("{}: {what}; remove it or run without --resume", path.display()));
+        let v: serde_json::Value = serde_json::from_slice(&bytes).map_err(|e| bad(&format!("not a frame index ({e})")))?;
+        let mut entries = self.entries.lock().unwrap_or_else(|p| p.into_inner());
+        for e in v["frames"].as_array().ok_or_else(|| bad("no `frames` list"))? {
+            let (Some(frame), Some(time), Some(particles)) = (e["frame"].as_u64(), e["time"].as_f64(), e["particles"].as_u64()) else {
+                return Err(bad("an entry lacks frame, time or particles"));
+            };
+            if frame >= first as u64 {
+                continue;
+            }
+            let files = e.as_object().into_iter().flatten().filter_map(|(k, v)| Some((k.clone(), v.as_str()?.to_string()))).collect();
+            entries.entry(frame as u32).or_insert(IndexEntry { info: FrameInfo { frame: frame as u32, time }, particles: particles as usize, files });
+        }
+        Ok(())
+    }
+
     /// Records that `format`'s file `name` of frame `info.frame` (with `particles` particles) is
     /// on disk, and rewrites `frames.json` (and `particles.pvd` for VTK).
     fn record(&self, format: ExportFormat, info: &FrameInfo, particles: usize, name: String) -> Result<()> {
@@ -355,6 +380,9 @@ impl Output for ParticleCache {
     }
 
     fn begin(&mut self, run: &RunStart<'_>) -> Result<()> {
+        if run.first_frame > 0 {
+            self.index.load_before(run.first_frame)?;
+        }
         self.start(run.first_frame)
     }
 

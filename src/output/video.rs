@@ -538,9 +538,17 @@ impl Output for VideoWriter {
     }
 
     /// Removes partial files of killed runs (the list holds the video's lock) and starts ffmpeg.
-    fn begin(&mut self, _run: &RunStart<'_>) -> Result<()> {
+    /// On a resume (`first_frame > 0`) the clip is rebuilt: the frames already written are read
+    /// back from the PNG folder and fed to ffmpeg first.
+    fn begin(&mut self, run: &RunStart<'_>) -> Result<()> {
         remove_stale_partials(&self.path)?;
-        self.start()
+        self.start()?;
+        let dir = super::list::pass_dir(run.scene);
+        for f in 0..run.first_frame {
+            let image = load_rgba(&super::FrameName::png(f).path_in(&dir))?;
+            self.write(f, &image)?;
+        }
+        Ok(())
     }
 
     fn frame(&mut self, frame: &FrameData<'_>) -> Result<()> {

@@ -120,3 +120,8 @@ impl Buffers {
         }
     }
 }
+
+/// The buffers a checkpoint saves and a resume restores: everything the next step (and the
+/// renderer) reads before writing it. Adding state that lives across steps is one line here.
+/// (Sorted copies, cell tables, permutations and accelerations are rebuilt by every step.)
+pub const CHECKPOINT: &[&str] = &["pos", "vel", "ids", "dens", "normal", "flags"];

@@ -351,3 +351,56 @@ impl GpuState {
         h
     }
 }
+
+/// Checkpoints (`crate::checkpoint`): the state a resumed run needs to continue bit for bit.
+impl Simulation {
+    /// Which engine's state a checkpoint holds: a GPU state cannot resume on the CPU twins.
+    pub fn engine_name(&self) -> &'static str {
+        if self.on_cpu() { "cpu" } else { "gpu" }
+    }
+
+    /// The whole simulation state as named byte sections: every buffer in
+    /// `buffers::CHECKPOINT` (GPU backend) or the CPU twin's vectors (CPU backend). Waits for
+    /// the GPU; call it between frames.
+    pub fn save_state(&self, ctx: &GpuContext) -> Result<Vec<(String, Vec<u8>)>> {
+        if let Engine::Cpu(twin) = &self.engine {
+            return Ok(twin.save_state());
+        }
+        let mut out = Vec::new();
+        for &name in buffers::CHECKPOINT {
+            let buf = self.buffers.by_name(name).ok_or_else(|| TidalError::Other(format!("internal: no buffer `{name}` to checkpoint")))?;
+            out.push((name.to_string(), readback::read_buffer::<u8>(ctx, buf, buf.size() as usize)?));
+        }
+        Ok(out)
+    }
+
+    /// Puts back a state from `save_state` and the step count it was taken at (applied before
+    /// the next submission).
+    pub fn restore_state(&mut self, ctx: &GpuContext, sections: &[(String, Vec<u8>)], steps: u64) -> Result<()> {
+        if let Engine::Cpu(twin) = &mut self.engine {
+            twin.restore_state(sections)?;
+            upload_twin(ctx, &self.buffers, twin);
+            self.steps = steps;
+            return Ok(());
+        }
+        for &name in buffers::CHECKPOINT {
+            let buf = self.buffers.by_name(name).ok_or_else(|| TidalError::Other(format!("internal: no buffer `{name}` to restore")))?;
+            let bytes = section(sections, name)?;
+            if bytes.len() as u64 != buf.size() {
+                return Err(TidalError::Other(format!("checkpoint: buffer `{name}` has {} bytes, the simulation's has {}", bytes.len(), buf.size())));
+            }
+            ctx.queue.write_buffer(buf, 0, bytes);
+        }
+        self.steps = steps;
+        Ok(())
+    }
+}
+
+/// The bytes of section `name`; an error when the checkpoint lacks it.
+pub fn section<'a>(sections: &'a [(String, Vec<u8>)], name: &str) -> Result<&'a [u8]> {
+    sections
+        .iter()
+        .find(|(n, _)| n == name)
+        .map(|(_, b)| b.as_slice())
+        .ok_or_else(|| TidalError::Other(format!("checkpoint: no `{name}` section (written by another tidal version?)")))
+}

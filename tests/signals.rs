@@ -134,6 +134,9 @@ fn check_visible_files_whole(out: &Path) -> usize {
             Some("mp4") => {
                 probe_frames(f);
             }
+            Some("ckpt") => {
+                tidal::checkpoint::read(f).unwrap_or_else(|e| panic!("{} is not a whole checkpoint: {e}", f.display()));
+            }
             _ => panic!("unexpected file {}", f.display()),
         }
     }
@@ -189,6 +192,9 @@ fn graceful(seed: u64, sig: i32) {
     assert_eq!(m["frames"]["next_frame"].as_u64(), Some(n));
     let p = manifest(&out.path().join("tiny/particles"));
     assert_eq!(p["frames"]["next_frame"].as_u64(), Some(n));
+    let ck = out.path().join(format!("tiny/checkpoint/frame_{n:05}.ckpt"));
+    let c = tidal::checkpoint::read(&ck).unwrap_or_else(|e| panic!("a stop writes the checkpoint of the next frame: {e}"));
+    assert_eq!(c.header.frame as u64, n);
     if video {
         assert_eq!(probe_frames(&out.path().join("clip.mp4")), n, "the clip has the frames the run reported");
     }

@@ -7,6 +7,7 @@
 pub mod bench;
 pub mod chart;
 pub mod checkpoint;
+pub mod collapse;
 pub mod compare;
 pub mod cpu;
 pub mod driver;

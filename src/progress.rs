@@ -162,6 +162,33 @@ pub struct Health {
     pub density_err_mean: f32,
     pub surface: u32,
     pub spray: u32,
+    /// Collapse detection (`collapse::assess`), when the run measured it.
+    pub collapse: Option<CollapseStats>,
+}
+
+/// How collapsed the particles look.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum CollapseLevel {
+    #[default]
+    Healthy,
+    /// Crowding or compression well beyond a weakly compressible fluid: flagged.
+    Suspect,
+    /// Clearly broken (see `collapse`): the run stops when it persists.
+    Collapsed,
+}
+
+/// Collapse measures of one readback (`collapse::assess`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CollapseStats {
+    /// 8 x distinct occupied cells of edge 2 s (s the lattice spacing) per particle: 1 or more
+    /// when healthy, far below when particles pile up.
+    pub occupancy: f32,
+    pub cells: u64,
+    pub particles: u64,
+    /// Largest and median density over the rest density.
+    pub max_density: f32,
+    pub median_density: f32,
+    pub level: CollapseLevel,
 }
 
 /// Per-frame progress.

@@ -112,6 +112,9 @@ struct Running<'a, 'c> {
     last_health: Option<Instant>,
     notes_sent: usize,
     written: u32,
+    /// Lattice spacing (m) and the collapse watch over the health readbacks.
+    spacing: f32,
+    collapse: crate::collapse::Watch,
     /// The first frame this run simulates (0, or the resumed checkpoint's).
     first: u32,
     /// The checkpoint folder and schedule, when checkpoints are on.
@@ -138,7 +141,24 @@ impl Running<'_, '_> {
         let image = r.image.ok_or_else(|| TidalError::Other("internal: a frame came back without its image".into()))?;
         let mut timings = r.timings;
         let sim_time = r.steps as f64 * self.driver.sim.params.dt as f64;
-        let health = r.state.as_ref().map(|s| s.health(&self.driver.sim.params));
+        let mut health = r.state.as_ref().map(|s| s.health(&self.driver.sim.params));
+        if let (Some(h), Some(s)) = (health.as_mut(), r.state.as_ref()) {
+            let c = crate::collapse::assess(&s.pos, &s.dens, self.spacing, self.driver.sim.params.rest_density);
+            let verdict = self.collapse.observe(f, &c);
+            h.collapse = Some(c);
+            if let Err(e) = verdict {
+                let _ = self.events.send(Event::Progress(FrameStats {
+                    frame: f,
+                    frames_total: self.scene.output.frames,
+                    sim_time,
+                    steps: r.steps,
+                    elapsed: self.start.elapsed(),
+                    timings: Vec::new(),
+                    health,
+                }));
+                return Err(e);
+            }
+        }
         let particles = match &r.state {
             Some(state) if self.outputs.wants_particles(f) => Some(particle_frame(state, f, sim_time)),
             _ => None,
@@ -300,12 +320,15 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
         last_health: None,
         notes_sent: 0,
         written: first,
+        spacing: setup.spacing,
+        collapse: Default::default(),
         first,
         checkpoints: use_ck.then(|| (ck_dir.clone(), Schedule::new(job.checkpoints, first))),
     };
     let result = r.frames(commands, setup.substeps);
     let mut notes = r.driver.hashing.notes.clone();
     notes.extend(r.driver.hashing.overlap_note());
+    notes.extend(r.collapse.note());
     let (written, stats) = (r.written, std::mem::take(&mut r.stats));
     // Finish every output even after an error, so frames already written stay whole.
     let end = match &result {

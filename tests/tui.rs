@@ -65,6 +65,7 @@ fn stats(frame: u32, elapsed_ms: u64) -> FrameStats {
             density_err_mean: 0.01,
             surface: 1200,
             spray: 7,
+            ..Default::default()
         }),
     }
 }

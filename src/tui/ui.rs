@@ -14,7 +14,7 @@ use ratatui::widgets::{
 use ratatui::Frame;
 
 use super::app::{fmt_duration, App, StageStats};
-use crate::progress::{Clock, Health, Preview};
+use crate::progress::{Clock, CollapseLevel, Health, Preview};
 
 /// CFL number above which the health panel shows red (explicit integration is unstable).
 pub const CFL_RED: f32 = 1.0;
@@ -354,6 +354,22 @@ pub fn health_panel(health: Option<&Health>) -> Paragraph<'static> {
             Span::raw(h.spray.to_string()),
         ]),
     ];
+    let mut lines = lines;
+    if let Some(c) = &h.collapse {
+        let (word, style) = match c.level {
+            CollapseLevel::Healthy => ("ok", Style::default()),
+            CollapseLevel::Suspect => ("CROWDED", Style::default().fg(Color::Yellow).add_modifier(Modifier::BOLD)),
+            CollapseLevel::Collapsed => ("COLLAPSED", Style::default().fg(Color::Red).add_modifier(Modifier::BOLD)),
+        };
+        lines.push(Line::from(vec![
+            Span::styled("packing ", label),
+            Span::styled(word, style),
+            Span::styled("  cells/particle ", label),
+            Span::raw(format!("{:.2}", c.occupancy)),
+            Span::styled("  rho max ", label),
+            Span::raw(format!("{:.1}x", c.max_density)),
+        ]));
+    }
     Paragraph::new(lines).block(block)
 }
 

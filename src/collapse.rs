@@ -1,0 +1,104 @@
+//! Collapse detection: a run whose particles pile up (most of them onto a few points, or the
+//! bulk compressed far beyond the rest density) writes garbage frames with exit 0 unless
+//! something looks. Each health readback is assessed here; the TUI and the summary flag a
+//! suspect state, and two collapsed readbacks in a row stop the run with exit 1.
+//!
+//! Measures: `occupancy`, the distinct cells of edge `2 s` (s the lattice spacing) occupied,
+//! times 8, per particle: a fluid near rest density was sampled at one particle per `s^3`, so it
+//! fills about one such cell per 8 particles (more at a ragged surface); particles piled onto a
+//! few points fill far fewer. (Cells of edge `s` would be fragile: a lattice lying on the cell
+//! boundaries loses half its cells per axis to sub-spacing jitter.) And the largest and median
+//! density over the rest density (a weakly compressible fluid stays within a few percent).
+
+use std::collections::HashSet;
+
+use crate::error::{Result, TidalError};
+use crate::progress::{CollapseLevel, CollapseStats};
+
+/// Suspect below this occupancy (four times the particles per occupied cell of rest)...
+pub const SUSPECT_OCCUPANCY: f32 = 0.25;
+/// ...or when some particle is this many times the rest density...
+pub const SUSPECT_MAX_DENSITY: f32 = 3.0;
+/// ...or the median particle is compressed by more than this.
+pub const SUSPECT_MEDIAN_DENSITY: f32 = 1.2;
+/// Collapsed: ten times the particles per occupied cell of rest...
+pub const COLLAPSED_OCCUPANCY: f32 = 0.1;
+/// ...or the median particle at three times the rest density.
+pub const COLLAPSED_MEDIAN_DENSITY: f32 = 3.0;
+/// Collapsed readbacks in a row that stop the run.
+pub const STRIKES: u32 = 2;
+
+/// The keys that usually cause a collapse, for the messages.
+pub const USUAL_KEYS: &str = "simulation.speed_of_sound (too low for the flow: keep it at least 10x the largest speed), \
+material.surface_tension or material.viscosity (too strong for the time step), simulation.gravity, or \
+simulation.dt_max / simulation.cfl (too large)";
+
+/// Assesses positions (m) and `(rho, p)` of one readback, for a lattice spacing `spacing` (m)
+/// and rest density `rest` (kg/m^3).
+pub fn assess(pos: &[[f32; 4]], dens: &[[f32; 2]], spacing: f32, rest: f32) -> CollapseStats {
+    let n = pos.len();
+    if n == 0 || spacing <= 0.0 || rest <= 0.0 {
+        return CollapseStats { occupancy: 1.0, max_density: 1.0, median_density: 1.0, ..Default::default() };
+    }
+    let inv = 0.5 / spacing as f64;
+    let cells: HashSet<[i64; 3]> =
+        pos.iter().map(|p| [(p[0] as f64 * inv).floor() as i64, (p[1] as f64 * inv).floor() as i64, (p[2] as f64 * inv).floor() as i64]).collect();
+    let occupancy = 8.0 * cells.len() as f32 / n as f32;
+    let mut rho: Vec<f32> = dens.iter().map(|d| d[0] / rest).filter(|r| r.is_finite()).collect();
+    let max_density = rho.iter().copied().fold(0.0f32, f32::max);
+    let median_density = if rho.is_empty() {
+        0.0
+    } else {
+        let mid = rho.len() / 2;
+        *rho.select_nth_unstable_by(mid, f32::total_cmp).1
+    };
+    let mut s = CollapseStats { occupancy, cells: cells.len() as u64, particles: n as u64, max_density, median_density, ..Default::default() };
+    let collapsed = occupancy < COLLAPSED_OCCUPANCY || median_density > COLLAPSED_MEDIAN_DENSITY;
+    let suspect = occupancy < SUSPECT_OCCUPANCY || max_density > SUSPECT_MAX_DENSITY || median_density > SUSPECT_MEDIAN_DENSITY;
+    s.level = if collapsed { CollapseLevel::Collapsed } else if suspect { CollapseLevel::Suspect } else { CollapseLevel::Healthy };
+    s
+}
+
+/// What a stats line says: `1500 particles in 144 cells (occupancy 0.10), density max 9.9x / median 6.6x rest`.
+pub fn describe(s: &CollapseStats) -> String {
+    format!(
+        "{} particles in {} cells of twice the lattice spacing (occupancy {:.2}; 1 or more for a healthy fluid), density max {:.1}x / median {:.2}x the rest density",
+        s.particles, s.cells, s.occupancy, s.max_density, s.median_density
+    )
+}
+
+/// Follows the assessments of one run: remembers the first suspect frame for the summary and
+/// fails after `STRIKES` collapsed readbacks in a row.
+#[derive(Clone, Debug, Default)]
+pub struct Watch {
+    strikes: u32,
+    /// The first frame flagged, and what was seen.
+    pub flagged: Option<(u32, String)>,
+}
+
+impl Watch {
+    pub fn observe(&mut self, frame: u32, s: &CollapseStats) -> Result<()> {
+        if s.level != CollapseLevel::Healthy && self.flagged.is_none() {
+            self.flagged = Some((frame, describe(s)));
+        }
+        if s.level != CollapseLevel::Collapsed {
+            self.strikes = 0;
+            return Ok(());
+        }
+        self.strikes += 1;
+        if self.strikes < STRIKES {
+            return Ok(());
+        }
+        let what = if s.occupancy < COLLAPSED_OCCUPANCY { "piled onto a few points" } else { "compressed far beyond the rest density" };
+        Err(TidalError::Other(format!(
+            "frame {frame}: the particles collapsed ({what}): {}, at {STRIKES} readbacks in a row; the frames after this \
+             would be garbage, so the run stops (frames before {frame} are whole). This usually comes from {USUAL_KEYS}",
+            describe(s)
+        )))
+    }
+
+    /// The summary line when some readback was flagged.
+    pub fn note(&self) -> Option<String> {
+        self.flagged.as_ref().map(|(f, d)| format!("health: particles crowded from frame {f} ({d}); check {USUAL_KEYS}"))
+    }
+}

@@ -1,0 +1,103 @@
+//! Collapse detection on the real binary: a scene whose bulk is crushed (a speed of sound far
+//! below the flow's speed: Mach about 25) stops with exit 1 and a message naming what collapsed
+//! and the keys that usually cause it, with the frames before it whole; healthy built-in scenes
+//! never trip it. Plus `collapse::assess` on hand-made states.
+
+use std::process::{Command, Output};
+
+use tidal::collapse::{assess, Watch};
+use tidal::progress::CollapseLevel;
+
+fn tidal() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_tidal"))
+}
+
+fn text(o: &Output) -> String {
+    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+fn render(scene: &str, out: &std::path::Path, extra: &[&str]) -> Output {
+    tidal()
+        .args(["render", scene, "--size", "32x32", "--progress", "plain", "--export", "ply", "--checkpoint-every", "never", "--out"])
+        .arg(out)
+        .args(extra)
+        .output()
+        .expect("tidal runs")
+}
+
+#[test]
+fn a_crushed_fluid_stops_with_exit_1_naming_the_cause() {
+    let out = tempfile::tempdir().unwrap();
+    let o = render("tiny", out.path(), &["--frames", "40", "--set", "simulation.speed_of_sound=0.1"]);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{t}");
+    for needle in ["the particles collapsed", "compressed far beyond the rest density", "occupancy", "simulation.speed_of_sound", "material.surface_tension"] {
+        assert!(t.contains(needle), "`{needle}` in {t}");
+    }
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.path().join("tiny/normals/manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["status"], "failed");
+    let n = m["frames"]["next_frame"].as_u64().unwrap();
+    assert!((5..40).contains(&n), "stopped part-way, frames before the collapse kept ({n})");
+    for f in 0..n {
+        image::open(out.path().join(format!("tiny/normals/frame_{f:05}.png"))).expect("whole frames");
+    }
+}
+
+#[test]
+fn healthy_scenes_never_trip_it() {
+    // 20 frames at 30 fps cover the cube's impact on the floor (t = 0.27 s), the most
+    // compressed moment of these scenes.
+    for scene in ["tiny", "pool", "droplet", "cube_drop", "dam_break"] {
+        let out = tempfile::tempdir().unwrap();
+        // Every frame is read back (the PLY export), so every frame is assessed.
+        let o = render(scene, out.path(), &["--particles", "1000", "--frames", "20"]);
+        let t = text(&o);
+        assert!(o.status.success(), "{scene}: {t}");
+        assert!(!t.contains("crowded") && !t.contains("collapsed"), "{scene}: {t}");
+    }
+}
+
+/// A 10x10x10 lattice at spacing 0.1 m.
+fn lattice() -> (Vec<[f32; 4]>, Vec<[f32; 2]>) {
+    let mut pos = Vec::new();
+    for z in 0..10 {
+        for y in 0..10 {
+            for x in 0..10 {
+                pos.push([0.05 + 0.1 * x as f32, 0.05 + 0.1 * y as f32, 0.05 + 0.1 * z as f32, 0.0]);
+            }
+        }
+    }
+    let dens = vec![[1000.0, 0.0]; pos.len()];
+    (pos, dens)
+}
+
+#[test]
+fn assess_tells_a_lattice_from_a_pile() {
+    let (pos, dens) = lattice();
+    let s = assess(&pos, &dens, 0.1, 1000.0);
+    assert_eq!(s.cells, 125, "cells of edge 2 s");
+    assert!((s.occupancy - 1.0).abs() < 1e-6);
+    assert_eq!(s.level, CollapseLevel::Healthy);
+    // Every particle on one of the 8 box corners (the surface-tension case).
+    let corners: Vec<[f32; 4]> = pos.iter().map(|p| [if p[0] < 0.5 { 0.01 } else { 0.99 }, if p[1] < 0.5 { 0.01 } else { 0.99 }, if p[2] < 0.5 { 0.01 } else { 0.99 }, 0.0]).collect();
+    let s = assess(&corners, &dens, 0.1, 1000.0);
+    assert_eq!(s.cells, 8);
+    assert_eq!(s.level, CollapseLevel::Collapsed);
+    // One strike is a flag, two in a row stop.
+    let mut w = Watch::default();
+    assert!(w.observe(3, &s).is_ok());
+    assert!(w.note().is_some_and(|n| n.contains("frame 3")));
+    let e = w.observe(4, &s).unwrap_err().to_string();
+    assert!(e.contains("frame 4") && e.contains("piled onto a few points"), "{e}");
+    // Compression of the bulk without crowding: suspect at 1.5x, collapsed at 4x.
+    let s = assess(&pos, &vec![[1500.0, 0.0]; 1000], 0.1, 1000.0);
+    assert_eq!(s.level, CollapseLevel::Suspect);
+    let s = assess(&pos, &vec![[4000.0, 0.0]; 1000], 0.1, 1000.0);
+    assert_eq!(s.level, CollapseLevel::Collapsed);
+    // A healthy readback in between resets the count.
+    let mut w = Watch::default();
+    let bad = assess(&corners, &dens, 0.1, 1000.0);
+    let good = assess(&pos, &dens, 0.1, 1000.0);
+    assert!(w.observe(1, &bad).is_ok() && w.observe(2, &good).is_ok() && w.observe(3, &bad).is_ok());
+}

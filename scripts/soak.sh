@@ -21,6 +21,7 @@ TOLERANCE=${TOLERANCE:-5}
 EXTRA=${EXTRA:-}
 OUT=${OUT:-$(mktemp -d /tmp/tidal-soak.XXXXXX)}
 
+mkdir -p "$OUT"
 [ -x "$BIN" ] || { echo "soak: $BIN is not an executable (build with cargo build --release)" >&2; exit 2; }
 
 # shellcheck disable=SC2086

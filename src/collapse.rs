@@ -102,3 +102,36 @@ impl Watch {
         self.flagged.as_ref().map(|(f, d)| format!("health: particles crowded from frame {f} ({d}); check {USUAL_KEYS}"))
     }
 }
+
+/// Mach number above which a start-up warning is given: weakly compressible SPH keeps density
+/// errors near Mach^2 (Monaghan 1994, Becker & Teschner 2007 aim at Mach 0.1, 1%); the built-in
+/// scenes run near 0.15 (2%), so 0.3 (9%) is well beyond any intended setup.
+pub const MACH_WARNING: f32 = 0.3;
+
+/// A start-up warning when the scene's flow can outrun its speed of sound: the largest speed is
+/// estimated as the fastest block's initial speed plus free fall over the domain's extent along
+/// gravity, `sqrt(2 |g| H)`; `dt` (s) and `h` (m) give the particle CFL number it implies.
+pub fn compressibility_warning(scene: &crate::scene::Scene, dt: f32, h: f32) -> Option<String> {
+    let sim = &scene.simulation;
+    let g = sim.gravity;
+    let gl = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+    let d = &scene.domain;
+    let height: f32 = if gl > 0.0 { (0..3).map(|a| g[a].abs() / gl * (d.max[a] - d.min[a])).sum() } else { 0.0 };
+    let v0 = scene.fluid.iter().map(|b| (b.velocity[0].powi(2) + b.velocity[1].powi(2) + b.velocity[2].powi(2)).sqrt()).fold(0.0f32, f32::max);
+    let v = v0 + (2.0 * gl * height).sqrt();
+    let c = sim.speed_of_sound;
+    let mach = v / c;
+    if !(mach > MACH_WARNING) || !v.is_finite() {
+        return None;
+    }
+    let cfl = v * dt / h;
+    Some(format!(
+        "warning: simulation.speed_of_sound = {c} m/s is low for this scene: particles can reach about {v:.3} m/s (initial \
+         velocity {v0:.3} m/s plus free fall over the domain's {height:.3} m along gravity), Mach {mach:.2}, so densities \
+         may deviate about {:.0}% from rest (weakly compressible SPH wants Mach <= 0.1) and a particle moves {cfl:.2} h per \
+         substep; expect compression or a collapse. Raise simulation.speed_of_sound to at least {:.3} m/s (Mach 0.1; the time \
+         step shrinks with it)",
+        100.0 * mach * mach,
+        10.0 * v
+    ))
+}

@@ -285,6 +285,10 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
     let view = frame_view(scene, setup.spacing)?;
     let frames = scene.output.frames;
     let _ = events.send(Event::Started(run_info(ctx, scene, &setup, pass_dir.clone())));
+    let warning = crate::collapse::compressibility_warning(scene, setup.params.dt, setup.params.h);
+    if let Some(w) = &warning {
+        let _ = events.send(Event::Log(w.clone()));
+    }
     let outputs = &mut job.outputs;
     let ck_dir = checkpoint::dir_for(scene);
     let use_ck = job.checkpoints.enabled() && outputs.has_folders();
@@ -329,6 +333,7 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
     let mut notes = r.driver.hashing.notes.clone();
     notes.extend(r.driver.hashing.overlap_note());
     notes.extend(r.collapse.note());
+    notes.extend(warning);
     let (written, stats) = (r.written, std::mem::take(&mut r.stats));
     // Finish every output even after an error, so frames already written stay whole.
     let end = match &result {

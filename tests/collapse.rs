@@ -45,6 +45,18 @@ fn a_crushed_fluid_stops_with_exit_1_naming_the_cause() {
 }
 
 #[test]
+fn a_low_speed_of_sound_is_warned_about_at_the_start() {
+    let out = tempfile::tempdir().unwrap();
+    let o = render("tiny", out.path(), &["--frames", "2", "--set", "simulation.speed_of_sound=3"]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    // Free fall over the 1 m box: sqrt(2 * 9.81 * 1) = 4.43 m/s, Mach 1.48 at c = 3 m/s.
+    for needle in ["warning: simulation.speed_of_sound = 3 m/s", "about 4.429 m/s", "Mach 1.48", "at least 44.29"] {
+        assert!(t.contains(needle), "`{needle}` in {t}");
+    }
+}
+
+#[test]
 fn healthy_scenes_never_trip_it() {
     // 20 frames at 30 fps cover the cube's impact on the floor (t = 0.27 s), the most
     // compressed moment of these scenes.
@@ -54,7 +66,7 @@ fn healthy_scenes_never_trip_it() {
         let o = render(scene, out.path(), &["--particles", "1000", "--frames", "20"]);
         let t = text(&o);
         assert!(o.status.success(), "{scene}: {t}");
-        assert!(!t.contains("crowded") && !t.contains("collapsed"), "{scene}: {t}");
+        assert!(!t.contains("crowded") && !t.contains("collapsed") && !t.contains("Mach"), "{scene}: {t}");
     }
 }
 

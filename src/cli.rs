@@ -21,7 +21,8 @@ pub enum Command {
     Info,
     /// Compare two PNG files or two frame folders with FLIP and PSNR.
     Compare(CompareArgs),
-    /// Encode a folder of frame_NNNNN.png files into a video with the system's ffmpeg.
+    /// Encode a folder of frame_NNNNN.png files (or several pieces of one clip) into a video with
+    /// the system's ffmpeg.
     Encode(EncodeArgs),
     /// Benchmarks: per-stage timings and the paper's Figure 9.
     Bench(BenchArgs),
@@ -29,12 +30,20 @@ pub enum Command {
 
 #[derive(Args, Debug, Clone)]
 pub struct RenderArgs {
-    /// Scene file path or built-in name (see `tidal scenes`).
-    #[arg(default_value = "cube_drop")]
-    pub scene: String,
+    /// Scene file path or built-in name (see `tidal scenes`; default cube_drop, or with --from the
+    /// scene the cache was simulated from).
+    pub scene: Option<String>,
     /// Number of frames to render (--set output.frames=N).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "from")]
     pub frames: Option<u32>,
+    /// Render the particles of an exported PLY cache (a run's out/<scene>/particles folder)
+    /// instead of simulating: another camera, pass, size or material.
+    #[arg(long, value_name = "DIR")]
+    pub from: Option<PathBuf>,
+    /// Render only frames A..B of the clip (B excluded; also A..=B, A.., ..B or N). Without
+    /// --from, the frames before A are simulated but not written.
+    #[arg(long, value_name = "A..B")]
+    pub frame_range: Option<String>,
     /// Render pass (--set render.pass=P).
     #[arg(long)]
     pub pass: Option<String>,
@@ -103,10 +112,10 @@ pub struct CompareArgs {
 
 #[derive(Args, Debug)]
 pub struct EncodeArgs {
-    /// Folder with frame_NNNNN.png files.
-    pub frames_dir: PathBuf,
-    /// Output video (.mp4 or .webm).
-    pub out: PathBuf,
+    /// FRAMES_DIR... OUT: folders of frame_NNNNN.png files (several: pieces of one clip rendered
+    /// with --frame-range, joined in frame order), then the output video (.mp4 or .webm).
+    #[arg(required = true, num_args = 2.., value_name = "FRAMES_DIR... OUT")]
+    pub paths: Vec<PathBuf>,
     /// Frames per second (default: the frame rate in the folder's manifest, else 30).
     #[arg(long)]
     pub fps: Option<f32>,

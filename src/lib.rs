@@ -10,6 +10,7 @@ pub mod compare;
 pub mod cpu;
 pub mod driver;
 pub mod error;
+pub mod frame_source;
 pub mod gpu;
 pub mod output;
 pub mod progress;

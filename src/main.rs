@@ -99,7 +99,8 @@ fn dispatch(cli: cli::Cli) -> anyhow::Result<ExitCode> {
         }
         cli::Command::Encode(args) => {
             let crf = args.crf.unwrap_or(tidal::output::video::DEFAULT_CRF);
-            let r = tidal::output::video::encode_folder(&args.frames_dir, &args.out, args.fps, crf)?;
+            let (out, dirs) = args.paths.split_last().ok_or_else(|| usage("tidal encode FRAMES_DIR... OUT: no paths given".into()))?;
+            let r = tidal::output::video::encode_folders(dirs, out, args.fps, crf)?;
             for note in &r.notes {
                 eprintln!("tidal: {note}");
             }
@@ -108,7 +109,7 @@ fn dispatch(cli: cli::Cli) -> anyhow::Result<ExitCode> {
                 r.frames,
                 r.first,
                 r.last,
-                args.out.display(),
+                out.display(),
                 r.fps
             );
             Ok(ExitCode::SUCCESS)
@@ -203,17 +204,27 @@ fn flag_overrides(args: &cli::RenderArgs) -> anyhow::Result<Vec<Override>> {
 }
 
 /// The scene with `--set` and the render flags applied (flags win over the file and over --set).
+/// With `--from DIR` and no scene, the scene the cache was simulated from.
 fn scene_for(args: &cli::RenderArgs) -> anyhow::Result<Scene> {
-    let mut overrides = args.set.iter().map(|s| Override::parse_set(s)).collect::<Result<Vec<_>, _>>()?;
+    let (spec, mut overrides) = match (&args.scene, &args.from) {
+        (Some(s), _) => (s.clone(), Vec::new()),
+        (None, Some(dir)) => tidal::output::cache::ParticleCacheDir::open(dir)?.scene_spec()?,
+        (None, None) => ("cube_drop".to_string(), Vec::new()),
+    };
+    for s in &args.set {
+        overrides.push(Override::parse_set(s)?);
+    }
     overrides.extend(flag_overrides(args)?);
-    Ok(Scene::load_with(&args.scene, &overrides)?)
+    Ok(Scene::load_with(&spec, &overrides)?)
 }
 
 fn render(args: cli::RenderArgs) -> anyhow::Result<ExitCode> {
     let mode = args.progress;
+    let range = args.frame_range.as_deref().map(tidal::frame_source::FrameRange::parse).transpose().map_err(usage)?;
     let scene = scene_for(&args)?;
     // The outputs, checked before any simulation: ffmpeg and its encoder, folders, locks, manifests.
-    let job = RenderJob::new(scene, &OutputOptions { overwrite: args.overwrite })?;
+    let opts = OutputOptions { overwrite: args.overwrite };
+    let job = RenderJob::planned(scene, &opts, args.from.as_deref(), range.as_ref())?;
     let (ev_tx, ev_rx) = crossbeam_channel::unbounded::<Event>();
     let (cmd_tx, cmd_rx) = crossbeam_channel::unbounded::<Ctl>();
     // From here a signal stops the run after the frame in flight; a second one at once.

@@ -1,34 +1,70 @@
-//! One `tidal render` run: simulate, render and write every frame, reporting progress as
-//! events. Runs on a worker thread that owns the GPU; watchers only see the events.
+//! One `tidal render` run: simulate (or load from a particle cache), render and write every
+//! frame of its range, reporting progress as events. Runs on a worker thread that owns the GPU;
+//! watchers only see the events. Each frame's camera comes from the frame's time.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crossbeam_channel::{Receiver, Sender};
 
 use crate::driver::{FrameDriver, FrameRequest, FrameResult};
 use crate::error::{Result, TidalError};
+use crate::frame_source::{state_of, FramePlan, FrameRange, FrameSource, ReadAhead};
 use crate::gpu::GpuContext;
 use crate::output::list::{self, RunEnd};
 use crate::output::{FrameData, FrameInfo, FrameName, Image, OutputOptions, Outputs, ParticleFrame, RunStart};
-use crate::progress::{Command, Event, FrameStats, Preview, RunInfo, StageStats, Summary};
-use crate::render::{Camera, ColorMode, FluidPass, FluidView, FrameView};
-use crate::scene::{Pass, Scene};
-use crate::sim::SimSetup;
+use crate::progress::{Clock, Command, Event, FrameStats, Preview, RunInfo, StageStats, Summary};
+use crate::render::{scene_camera, ColorMode, FluidPass, FluidView, FrameView};
+use crate::scene::{frame_time, Hashing, Pass, Scene};
+use crate::sim::{GpuState, SimSetup};
 
-/// What to run: a validated scene (with command-line overrides applied) and its outputs.
+/// What to run: a validated scene (with command-line overrides applied), its outputs, and which
+/// frames it renders from where.
 pub struct RenderJob {
     pub scene: Scene,
     /// Every output of the run (PNG frames, video, particle caches), checked and locked.
     pub outputs: Outputs,
+    pub plan: FramePlan,
 }
 
 impl RenderJob {
-    /// A job for `scene` with the outputs its `[output]` section asks for. Fails, before any
-    /// simulation, when an output cannot be written or its folder is taken (see `Outputs`).
+    /// A job that simulates and writes every frame of `scene`, with the outputs its `[output]`
+    /// section asks for. Fails, before any simulation, when an output cannot be written or its
+    /// folder is taken (see `Outputs`).
     pub fn new(scene: Scene, opts: &OutputOptions) -> Result<RenderJob> {
+        RenderJob::planned(scene, opts, None, None)
+    }
+
+    /// A job for `range` of the clip (all of it when None), simulated, or loaded from the
+    /// particle cache `from` (`tidal render --from DIR`). A cache run checks that `scene` is the
+    /// one the cache was simulated from, and its clip is the cache's: every cached frame, at the
+    /// cache's rate (see `output::cache`).
+    pub fn planned(mut scene: Scene, opts: &OutputOptions, from: Option<&Path>, range: Option<&FrameRange>) -> Result<RenderJob> {
+        let plan = match from {
+            None => {
+                let total = scene.output.frames;
+                let range = FrameRange::resolve(range, total, &format!("output.frames = {total}"))?;
+                FramePlan { source: FrameSource::Simulate, range }
+            }
+            Some(dir) => {
+                let plan = FramePlan::from_cache(dir, range)?;
+                if let FrameSource::Cache { cache, .. } = &plan.source {
+                    cache.check_scene(&scene)?;
+                    scene.output.fps = cache.clip_fps();
+                    scene.output.frames = cache.clip_total();
+                    let same = |a: &Path, b: &Path| a.canonicalize().ok().zip(b.canonicalize().ok()).is_some_and(|(x, y)| x == y);
+                    if !scene.output.export.is_empty() && same(&list::particles_dir(&scene), dir) {
+                        return Err(TidalError::Usage(format!(
+                            "--from {}: --export would write particle caches into the cache being read; give another --out",
+                            dir.display()
+                        )));
+                    }
+                }
+                plan
+            }
+        };
         let outputs = Outputs::from_scene(&scene, opts)?;
-        Ok(RenderJob { scene, outputs })
+        Ok(RenderJob { scene, outputs, plan })
     }
 
     /// `<out_root>/<scene>/<pass>`.
@@ -64,13 +100,11 @@ pub fn fluid_view(scene: &Scene, spacing: f32) -> Option<FluidView> {
     })
 }
 
-/// The frame view (camera, colouring) a scene asks for.
+/// The frame view (camera, colouring) a scene asks for, with the camera of time 0 (a run sets
+/// each frame's camera from its time: `scene_camera`).
 pub fn frame_view(scene: &Scene, spacing: f32) -> Result<FrameView> {
-    let (eye, target) = scene.camera.resolved(&scene.domain);
-    let d = &scene.domain;
-    let extent = (0..3).map(|a| d.max[a] - d.min[a]).fold(0.0f32, f32::max);
     Ok(FrameView {
-        camera: Camera::new(eye, target, scene.camera.up, scene.camera.fov_deg, extent),
+        camera: scene_camera(scene, 0.0),
         mode: color_mode(scene.render.pass).unwrap_or(ColorMode::Normals),
         particle_radius: 0.5 * spacing * scene.render.particle_scale,
         background: scene.render.background,
@@ -97,6 +131,7 @@ pub fn preview(image: &Image, max: u32) -> Preview {
 
 /// A run in progress: the driver, the outputs and what the summary needs.
 struct Running<'a, 'c> {
+    ctx: &'c GpuContext,
     scene: &'a Scene,
     outputs: &'a mut Outputs,
     driver: FrameDriver<'c>,
@@ -107,6 +142,16 @@ struct Running<'a, 'c> {
     last_health: Option<Instant>,
     notes_sent: usize,
     written: u32,
+    /// One past the last frame of the range.
+    end: u32,
+}
+
+/// A frame loaded from a cache, kept on the host until its image is back.
+struct Loaded {
+    particles: ParticleFrame,
+    state: GpuState,
+    /// Reading and uploading it, ms.
+    read_ms: f64,
 }
 
 impl Running<'_, '_> {
@@ -114,32 +159,41 @@ impl Running<'_, '_> {
     /// output wants it for and, at most once a second, for the health numbers (and on the last
     /// frame).
     fn request(&mut self, f: u32, substeps: u32) -> FrameRequest {
-        let frames = self.scene.output.frames;
-        let health = self.last_health.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0) || f + 1 == frames;
+        let health = self.last_health.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0) || f + 1 == self.end;
         if health {
             self.last_health = Some(Instant::now());
         }
         let state = health || self.outputs.wants_particles(f);
-        FrameRequest { frame: f, substeps: if f > 0 { substeps } else { 0 }, image: true, state, more: f + 1 < frames }
+        FrameRequest { frame: f, substeps: if f > 0 { substeps } else { 0 }, image: true, state, more: f + 1 < self.end }
     }
 
-    /// Writes a finished frame to every output and reports it.
-    fn deliver(&mut self, r: FrameResult) -> Result<()> {
+    /// Writes a finished frame to every output and reports it; `loaded` is its cached state.
+    fn deliver(&mut self, r: FrameResult, loaded: Option<Loaded>) -> Result<()> {
         let f = r.frame;
         let image = r.image.ok_or_else(|| TidalError::Other("internal: a frame came back without its image".into()))?;
         let mut timings = r.timings;
-        let sim_time = r.steps as f64 * self.driver.sim.params.dt as f64;
-        let health = r.state.as_ref().map(|s| s.health(&self.driver.sim.params));
-        let particles = match &r.state {
-            Some(state) if self.outputs.wants_particles(f) => Some(particle_frame(state, f, sim_time)),
-            _ => None,
+        let (sim_time, health, particles) = match loaded {
+            Some(l) => {
+                timings.add("cache-read", l.read_ms, Clock::Host);
+                let health = Some(l.state.health(&self.driver.sim.params));
+                (l.particles.time, health, self.outputs.wants_particles(f).then_some(l.particles))
+            }
+            None => {
+                let sim_time = r.steps as f64 * self.driver.sim.params.dt as f64;
+                let health = r.state.as_ref().map(|s| s.health(&self.driver.sim.params));
+                let particles = match &r.state {
+                    Some(state) if self.outputs.wants_particles(f) => Some(particle_frame(state, f, sim_time)),
+                    _ => None,
+                };
+                (sim_time, health, particles)
+            }
         };
         let info = FrameInfo { frame: f, time: sim_time };
         self.outputs.frame(&FrameData { info: &info, image: &image, particles: particles.as_ref() })?;
         for t in self.outputs.take_timings() {
             timings.add(&t.name, t.ms, t.clock);
         }
-        self.written = f + 1;
+        self.written += 1;
         self.stats.record(&timings.0);
         for note in &self.driver.hashing.notes[self.notes_sent..] {
             let _ = self.events.send(Event::Log(note.clone()));
@@ -159,44 +213,108 @@ impl Running<'_, '_> {
         Ok(())
     }
 
-    /// Collects the frame in flight and writes it.
-    fn drain(&mut self) -> Result<()> {
+    /// Collects the frame in flight and writes it (frames before the range are dropped).
+    fn drain(&mut self, loaded: &mut Vec<(u32, Loaded)>) -> Result<()> {
         for r in self.driver.finish()? {
-            self.deliver(r)?;
+            self.deliver_one(r, loaded)?;
         }
         Ok(())
     }
 
-    /// Simulates, renders and writes every frame, until the end or a `Stop`; returns whether
-    /// it stopped early.
-    fn frames(&mut self, commands: &Receiver<Command>, substeps: u32) -> Result<bool> {
-        let mut paused = false;
-        for f in 0..self.scene.output.frames {
-            // Commands: stop after the frame in flight, pause between frames.
-            loop {
-                let cmd = if paused { Some(commands.recv().unwrap_or(Command::Stop)) } else { commands.try_recv().ok() };
-                match cmd {
-                    Some(Command::Stop) => {
-                        // Stop after the frame in flight: it is collected and written whole.
-                        // (Checkpoint hook: the state at the start of frame f belongs here,
-                        // recorded with `outputs.record_checkpoint`.)
-                        self.drain()?;
-                        return Ok(true);
-                    }
-                    Some(Command::Pause) => {
-                        paused = true;
-                        self.drain()?;
-                    }
-                    Some(Command::Resume) => paused = false,
-                    None => break,
+    fn deliver_one(&mut self, r: FrameResult, loaded: &mut Vec<(u32, Loaded)>) -> Result<()> {
+        if r.image.is_none() {
+            return Ok(());
+        }
+        let l = loaded.iter().position(|(f, _)| *f == r.frame).map(|i| loaded.remove(i).1);
+        self.deliver(r, l)
+    }
+
+    /// Handles the commands waiting between frames: stop after the frame in flight, pause.
+    /// Returns true to stop.
+    fn commands(&mut self, commands: &Receiver<Command>, paused: &mut bool, loaded: &mut Vec<(u32, Loaded)>) -> Result<bool> {
+        loop {
+            let cmd = if *paused { Some(commands.recv().unwrap_or(Command::Stop)) } else { commands.try_recv().ok() };
+            match cmd {
+                Some(Command::Stop) => {
+                    // Stop after the frame in flight: it is collected and written whole.
+                    // (Checkpoint hook: the state at the start of frame f belongs here,
+                    // recorded with `outputs.record_checkpoint`.)
+                    self.drain(loaded)?;
+                    return Ok(true);
                 }
-            }
-            let req = self.request(f, substeps);
-            for r in self.driver.submit(req)? {
-                self.deliver(r)?;
+                Some(Command::Pause) => {
+                    *paused = true;
+                    self.drain(loaded)?;
+                }
+                Some(Command::Resume) => *paused = false,
+                None => return Ok(false),
             }
         }
-        self.drain()?;
+    }
+
+    /// Simulates from frame 0 and renders and writes the frames of `range`, until the end or a
+    /// `Stop`; returns whether it stopped early. Frames before the range go through the same
+    /// steps (and the same driver calls) as in a whole run, without being read back or written.
+    fn simulate(&mut self, commands: &Receiver<Command>, substeps: u32, range: std::ops::Range<u32>) -> Result<bool> {
+        let mut paused = false;
+        let mut none = Vec::new();
+        let fps = self.scene.output.fps;
+        if range.start > 0 {
+            let _ = self.events.send(Event::Log(format!(
+                "simulating frames 0..{} before --frame-range {}..{} (not written)",
+                range.start, range.start, range.end
+            )));
+        }
+        for f in 0..range.end {
+            if self.commands(commands, &mut paused, &mut none)? {
+                return Ok(true);
+            }
+            self.driver.view.camera = scene_camera(self.scene, frame_time(f, fps));
+            let mut req = self.request(f, substeps);
+            if f < range.start {
+                req.image = false;
+                req.state = false;
+            }
+            for r in self.driver.submit(req)? {
+                self.deliver_one(r, &mut none)?;
+            }
+        }
+        self.drain(&mut none)?;
+        Ok(false)
+    }
+
+    /// Loads, renders and writes every frame of a particle cache, until the end or a `Stop`.
+    fn from_cache(&mut self, commands: &Receiver<Command>, cache_fps: f32, frames: &[crate::output::cache::CachedFrame]) -> Result<bool> {
+        let ctx = self.ctx;
+        let mut paused = false;
+        let mut loaded: Vec<(u32, Loaded)> = Vec::new();
+        let mut reader = ReadAhead::start(frames.to_vec())?;
+        let n = self.driver.sim.num_particles() as usize;
+        for cf in frames {
+            if self.commands(commands, &mut paused, &mut loaded)? {
+                return Ok(true);
+            }
+            let t0 = Instant::now();
+            let particles = reader.next()?;
+            if particles.pos.len() != n {
+                return Err(TidalError::Other(format!(
+                    "{}: {} particles, but the scene has {n}",
+                    cf.ply.display(),
+                    particles.pos.len()
+                )));
+            }
+            let state = state_of(&particles);
+            self.driver.sim.load_state(ctx, &state)?;
+            let read_ms = t0.elapsed().as_secs_f64() * 1e3;
+            self.driver.view.camera = scene_camera(self.scene, frame_time(cf.sim_frame, cache_fps));
+            let f = cf.clip_frame;
+            let req = FrameRequest { frame: f, substeps: 0, image: true, state: false, more: f + 1 < self.end };
+            loaded.push((f, Loaded { particles, state, read_ms }));
+            for r in self.driver.submit(req)? {
+                self.deliver_one(r, &mut loaded)?;
+            }
+        }
+        self.drain(&mut loaded)?;
         Ok(false)
     }
 }
@@ -227,21 +345,28 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
     let scene = &job.scene;
     let setup = SimSetup::from_scene(scene, ctx.max_binding())?;
     let view = frame_view(scene, setup.spacing)?;
-    let frames = scene.output.frames;
+    let frames = job.plan.len();
     let _ = events.send(Event::Started(run_info(ctx, scene, &setup, pass_dir.clone())));
     let outputs = &mut job.outputs;
-    let driver = match FrameDriver::new(ctx, &setup, view, scene.render.width, scene.render.height, scene.simulation.hashing) {
+    // A cache run never steps, so it needs no CPU hashing.
+    let hashing = match job.plan.source {
+        FrameSource::Simulate => scene.simulation.hashing,
+        FrameSource::Cache { .. } => Hashing::Gpu,
+    };
+    let driver = match FrameDriver::new(ctx, &setup, view, scene.render.width, scene.render.height, hashing) {
         Ok(d) => d,
         Err(e) => {
             let _ = outputs.finish(RunEnd::Failed);
             return Err(e);
         }
     };
-    if let Err(e) = outputs.begin(&RunStart { scene, first_frame: 0, frames, adapter: &ctx.info.name }) {
+    let run_start = RunStart { scene, first_frame: job.plan.range.start, frames: scene.output.frames, adapter: &ctx.info.name };
+    if let Err(e) = outputs.begin(&run_start) {
         let _ = outputs.finish(RunEnd::Failed);
         return Err(e);
     }
     let mut r = Running {
+        ctx,
         scene,
         outputs,
         driver,
@@ -252,8 +377,12 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
         last_health: None,
         notes_sent: 0,
         written: 0,
+        end: job.plan.range.end,
     };
-    let result = r.frames(commands, setup.substeps);
+    let result = match &job.plan.source {
+        FrameSource::Simulate => r.simulate(commands, setup.substeps, job.plan.range.clone()),
+        FrameSource::Cache { cache, frames } => r.from_cache(commands, cache.sim_fps, frames),
+    };
     let mut notes = r.driver.hashing.notes.clone();
     notes.extend(r.driver.hashing.overlap_note());
     let (written, stats) = (r.written, std::mem::take(&mut r.stats));

@@ -6,6 +6,7 @@
 //! whole files only (`atomic.rs`), and one background writer (`writer.rs`).
 
 pub mod atomic;
+pub mod cache;
 pub mod list;
 pub mod lock;
 pub mod manifest;

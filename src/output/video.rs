@@ -696,15 +696,115 @@ fn check_sequence(frames_dir: &Path, frames: &[(u32, PathBuf)], manifest: Option
     }
 }
 
+/// `tidal encode DIR... OUT`: the frames of several folders joined into one clip, for a clip
+/// rendered in pieces (`--frame-range`, one folder per machine). Each folder is read as
+/// `encode_folder` reads one; their manifests must be of the same scene (the same hash: same
+/// scene, pass, size, camera) and rate, and their frames must follow each other with no gap or
+/// overlap. One folder is `encode_folder`.
+pub fn encode_folders(frames_dirs: &[PathBuf], out: &Path, fps: Option<f32>, crf: u32) -> Result<EncodeReport> {
+    VideoCodec::from_path(out)?;
+    let program = find_ffmpeg(None)?;
+    encode_folders_with(&program, frames_dirs, out, fps, crf)
+}
+
+/// One folder's part of a joined clip.
+struct Part {
+    dir: PathBuf,
+    manifest: Option<Manifest>,
+    frames: Vec<(u32, PathBuf)>,
+}
+
+/// The parts in frame order, checked to be one clip; their frames joined.
+fn join_parts(mut parts: Vec<Part>, notes: &mut Vec<String>) -> Result<Vec<(u32, PathBuf)>> {
+    parts.sort_by_key(|p| p.frames[0].0);
+    let with_manifest: Vec<&Part> = parts.iter().filter(|p| p.manifest.is_some()).collect();
+    if !with_manifest.is_empty() && with_manifest.len() < parts.len() {
+        let missing = parts.iter().find(|p| p.manifest.is_none()).map(|p| p.dir.display().to_string()).unwrap_or_default();
+        return Err(TidalError::Usage(format!(
+            "{missing} has no manifest.json but the other folders do; join only folders written by tidal render"
+        )));
+    }
+    if let Some(first) = with_manifest.first().and_then(|p| p.manifest.as_ref().map(|m| (p, m))) {
+        for p in &with_manifest[1..] {
+            let Some(m) = &p.manifest else { continue };
+            let (a, b) = (first.1, m);
+            if a.scene.hash != b.scene.hash || a.pass != b.pass || a.size != b.size {
+                let diff = super::manifest::differences(&a.scene.content, &b.scene.content);
+                let what = if diff.is_empty() { format!("pass/size {:?} {:?} vs {:?} {:?}", a.pass, a.size, b.pass, b.size) } else { diff.join(", ") };
+                return Err(TidalError::Usage(format!(
+                    "{} and {} hold frames of different clips (`{}` vs `{}`; they differ in {what}); join only pieces of one clip",
+                    first.0.dir.display(),
+                    p.dir.display(),
+                    a.scene.name,
+                    b.scene.name
+                )));
+            }
+            if a.frames.fps != b.frames.fps {
+                return Err(TidalError::Usage(format!(
+                    "{} is at {} fps but {} at {} fps; join only pieces of one clip",
+                    first.0.dir.display(),
+                    a.frames.fps,
+                    p.dir.display(),
+                    b.frames.fps
+                )));
+            }
+        }
+    }
+    let mut joined: Vec<(u32, PathBuf)> = Vec::new();
+    for (i, p) in parts.iter().enumerate() {
+        let (a, z) = (p.frames[0].0, p.frames[p.frames.len() - 1].0);
+        if let (Some((last, _)), Some(prev)) = (joined.last(), i.checked_sub(1).map(|k| &parts[k])) {
+            if a <= *last {
+                return Err(TidalError::Usage(format!(
+                    "frames {a:05}..={:05} are in both {} and {}; each frame must come from one folder",
+                    (*last).min(z),
+                    prev.dir.display(),
+                    p.dir.display()
+                )));
+            }
+            if a > last + 1 {
+                return Err(TidalError::Usage(format!(
+                    "frames {:05}..={:05} are missing between {} (up to {last:05}) and {} (from {a:05}); render that range too",
+                    last + 1,
+                    a - 1,
+                    prev.dir.display(),
+                    p.dir.display()
+                )));
+            }
+        }
+        joined.extend(p.frames.iter().cloned());
+    }
+    if parts.len() > 1 {
+        notes.push(format!("joined {} folders: {}", parts.len(), parts.iter().map(|p| {
+            format!("{} ({:05}..={:05})", p.dir.display(), p.frames[0].0, p.frames[p.frames.len() - 1].0)
+        }).collect::<Vec<_>>().join(", ")));
+    }
+    Ok(joined)
+}
+
 /// `encode_folder` with an explicit ffmpeg program.
 pub fn encode_folder_with(program: &Path, frames_dir: &Path, out: &Path, fps: Option<f32>, crf: u32) -> Result<EncodeReport> {
+    encode_folders_with(program, &[frames_dir.to_path_buf()], out, fps, crf)
+}
+
+/// `encode_folders` with an explicit ffmpeg program.
+pub fn encode_folders_with(program: &Path, frames_dirs: &[PathBuf], out: &Path, fps: Option<f32>, crf: u32) -> Result<EncodeReport> {
     VideoCodec::from_path(out)?;
-    let manifest = Manifest::read(frames_dir)?;
     let mut notes = Vec::new();
-    let frames = frames_to_encode(frames_dir, manifest.as_ref(), &mut notes)?;
-    check_sequence(frames_dir, &frames, manifest.as_ref())?;
+    let mut parts = Vec::new();
+    for dir in frames_dirs {
+        let manifest = Manifest::read(dir)?;
+        let frames = frames_to_encode(dir, manifest.as_ref(), &mut notes)?;
+        check_sequence(dir, &frames, manifest.as_ref())?;
+        parts.push(Part { dir: dir.clone(), manifest, frames });
+    }
+    if parts.is_empty() {
+        return Err(TidalError::Usage("no frame folder given".into()));
+    }
+    let fps = fps.or(parts.iter().find_map(|p| p.manifest.as_ref().map(|m| m.frames.fps))).unwrap_or(30.0);
+    let frames = join_parts(parts, &mut notes)?;
+    let frames_dir = frames_dirs[0].as_path();
     let (first, last) = (frames[0].0, frames[frames.len() - 1].0);
-    let fps = fps.or(manifest.as_ref().map(|m| m.frames.fps)).unwrap_or(30.0);
     let first_image = load_rgba(&frames[0].1)?;
     let (width, height) = (first_image.width, first_image.height);
     if let Some(msg) = size_problem(width, height) {

@@ -1,6 +1,10 @@
-//! The pinhole camera: look-at view and right-handed perspective projection with depth 0..1.
+//! The pinhole camera: look-at view and right-handed perspective projection with depth 0..1,
+//! and the camera of a scene at a frame's time (`scene_camera`: still, keyframed or orbiting,
+//! `scene::CameraCfg::pose_at`), which the run writes into the camera uniform every frame.
 
 use glam::{Mat4, Vec3};
+
+use crate::scene::Scene;
 
 #[derive(Clone, Copy, Debug)]
 pub struct Camera {
@@ -38,6 +42,15 @@ impl Camera {
     pub fn proj(&self, aspect: f32) -> Mat4 {
         Mat4::perspective_rh(self.fov_deg.to_radians(), aspect, self.near, self.far)
     }
+}
+
+/// The scene's camera at simulated time `t` (s; frame f is at `scene::frame_time(f, fps)`), with
+/// clip planes enclosing the domain.
+pub fn scene_camera(scene: &Scene, t: f64) -> Camera {
+    let d = &scene.domain;
+    let extent = (0..3).map(|a| d.max[a] - d.min[a]).fold(0.0f32, f32::max);
+    let pose = scene.camera.pose_at(d, t);
+    Camera::new(pose.eye, pose.target, scene.camera.up, pose.fov_deg, extent)
 }
 
 /// The camera uniform every render pass binds, for a `width` x `height` image of spheres of

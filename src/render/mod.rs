@@ -19,7 +19,7 @@ use crate::gpu::readback::{self, ReadbackBelt, Ticket};
 use crate::gpu::{storage_buffer, uniform_buffer, Chain, GpuContext, Kernel, Module, Named};
 use crate::output::Image;
 use crate::sim::Simulation;
-pub use camera::{camera_uniform, Camera};
+pub use camera::{camera_uniform, scene_camera, Camera};
 pub use fluid::{FluidPass, FluidRenderer, FluidView};
 
 /// How particles are coloured by the sphere pass.

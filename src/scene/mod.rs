@@ -27,7 +27,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use toml::{Table, Value};
 
-pub use camera::CameraCfg;
+pub use camera::{catmull_rom, frame_time, CameraCfg, CameraKey, Orbit, Pose};
 pub use domain::Domain;
 pub use enums::{Backend, ExportFormat, Hashing, Pass, Smoothing};
 pub use fluid::FluidBlock;

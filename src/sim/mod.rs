@@ -290,6 +290,25 @@ impl Simulation {
         r.take(ctx, &mut belt)
     }
 
+    /// Writes a whole particle state (as `read_state` returns it, or as a cache holds it) into
+    /// the buffers the renderer and readbacks use, for rendering a loaded frame: positions,
+    /// velocities, ids, (rho, p) and (n, class). It does not touch the step engine's own state
+    /// (the CPU backend's twin), so no step may follow it.
+    pub fn load_state(&self, ctx: &GpuContext, s: &GpuState) -> Result<()> {
+        let n = self.params.num_particles as usize;
+        let lens = [s.pos.len(), s.vel.len(), s.ids.len(), s.dens.len(), s.normal.len()];
+        if lens.iter().any(|&l| l != n) {
+            return Err(TidalError::Other(format!("a loaded state has {lens:?} entries (pos, vel, ids, dens, normal) for {n} particles")));
+        }
+        let b = &self.buffers;
+        ctx.queue.write_buffer(&b.pos, 0, bytemuck::cast_slice(&s.pos));
+        ctx.queue.write_buffer(&b.vel, 0, bytemuck::cast_slice(&s.vel));
+        ctx.queue.write_buffer(&b.ids, 0, bytemuck::cast_slice(&s.ids));
+        ctx.queue.write_buffer(&b.dens, 0, bytemuck::cast_slice(&s.dens));
+        ctx.queue.write_buffer(&b.normal, 0, bytemuck::cast_slice(&s.normal));
+        Ok(())
+    }
+
     /// Replaces positions and velocities (current order) and resets ids to 0..n. For tests.
     pub fn upload(&self, ctx: &GpuContext, pos: &[[f32; 4]], vel: &[[f32; 4]]) {
         let ids: Vec<u32> = (0..pos.len() as u32).collect();

@@ -150,7 +150,10 @@ fn lattice_mass_gives_rest_density_inside_a_lattice() {
 #[test]
 fn wall_table_shape() {
     let h = 0.04f32;
-    let t = wall_table(h);
+    // Continuum limit (spacing 0): D(0) = 1/2, A(0) = 1.5 / h.
+    let mut p = kernel_params(h);
+    p.spacing = 0.0;
+    let t = wall_table(&p);
     assert!((t[0][0] - 0.5).abs() < 1e-4, "D(0) = {}", t[0][0]);
     assert!((t[0][1] - 1.5 / h).abs() < 1e-5 * (1.5 / h), "A(0) = {}", t[0][1]);
     assert!((t[0][2] - 2.25).abs() < 1e-5, "B(0) = {}", t[0][2]);
@@ -161,6 +164,33 @@ fn wall_table_shape() {
         }
     }
     assert!((t[0][3] - 7.5 / (h * h)).abs() < 1e-5 * 7.5 / (h * h), "L(0) = {}", t[0][3]);
+    // Layered walls (s = h / 2): planes at d + s/2 and d + 3s/2; D and A are non-increasing,
+    // zero once no plane is within h (d >= h - s/2), B and L as in the continuum.
+    let p = kernel_params(h);
+    let tl = wall_table(&p);
+    let c = f64::from(p.mass) / (f64::from(p.rest_density) * f64::from(p.spacing).powi(2));
+    let hd = f64::from(h);
+    let d0 = c * (wall_a_exact(0.25, hd) + wall_a_exact(0.75, hd));
+    assert!((f64::from(tl[0][0]) - d0).abs() < 1e-6, "layered D(0) = {} vs {d0}", tl[0][0]);
+    for i in 0..WALL_TABLE_LEN - 1 {
+        assert!(tl[i][0] >= tl[i + 1][0] && tl[i][1] >= tl[i + 1][1], "layered D or A increases at {i}");
+        assert_eq!((tl[i][2], tl[i][3]), (t[i][2], t[i][3]));
+        let d = h * i as f32 / 63.0;
+        assert_eq!(tl[i][0] == 0.0, d >= h - 0.5 * p.spacing, "D at d = {d}");
+    }
+}
+
+/// The layered walls' A is -dD/dd: central differences of the D column.
+#[test]
+fn layered_wall_push_is_the_slope_of_its_density_share() {
+    let h = 0.04f32;
+    let t = wall_table(&kernel_params(h));
+    let dd = f64::from(h) / 63.0;
+    for i in 1..40 {
+        let slope = -(f64::from(t[i + 1][0]) - f64::from(t[i - 1][0])) / (2.0 * dd);
+        let a = f64::from(t[i][1]);
+        assert!((slope - a).abs() < 2e-3 * f64::from(t[1][1]), "i = {i}: -dD/dd {slope} vs A {a}");
+    }
 }
 
 /// L(d), the viscosity Laplacian over the half-space beyond a wall, against a direct 3D
@@ -196,17 +226,16 @@ fn wall_closed_forms_match_quadrature() {
     use std::f64::consts::PI;
     let h = 0.04f64;
     let c = 315.0 / (64.0 * PI * h.powi(9));
-    let w = |r2: f64| if r2 < h * h { c * (h * h - r2).powi(3) } else { 0.0 };
+    let ws = |r: f64| if r < h { 15.0 / (PI * h.powi(6)) * (h - r).powi(3) } else { 0.0 };
     for u in [0.0, 0.1, 0.25, 0.5, 0.8, 0.97] {
         let d = u * h;
-        // D: the half-space integral in cylindrical coordinates, both integrals numerical.
+        // D: the density (spiky) kernel over the half-space, both integrals numerical.
         let dn = simpson(d, h, 400, |z| {
             let rho_max = (h * h - z * z).max(0.0).sqrt();
-            simpson(0.0, rho_max, 400, |q| w(z * z + q * q) * 2.0 * PI * q)
+            simpson(0.0, rho_max, 4000, |q| ws((z * z + q * q).sqrt()) * 2.0 * PI * q)
         });
         assert!((dn - wall_d_exact(u)).abs() < 1e-8, "D({u}): {dn} vs {}", wall_d_exact(u));
-        // A: spiky kernel over the plane at distance d.
-        let ws = |r: f64| if r < h { 15.0 / (PI * h.powi(6)) * (h - r).powi(3) } else { 0.0 };
+        // A: spiky kernel over the plane at distance d (= -dD/dd).
         let an = simpson(0.0, (h * h - d * d).sqrt(), 4000, |q| ws((d * d + q * q).sqrt()) * 2.0 * PI * q);
         let ae = wall_a_exact(u, h);
         assert!((an - ae).abs() < 1e-8 * ae.max(1.0), "A({u}): {an} vs {ae}");
@@ -226,7 +255,9 @@ fn wall_closed_forms_match_quadrature() {
 #[test]
 fn wall_sample_interpolates() {
     let h = 0.04f32;
-    let t = wall_table(h);
+    let mut p = kernel_params(h);
+    p.spacing = 0.0;
+    let t = wall_table(&p);
     for i in [0usize, 1, 17, 62] {
         let d = h * i as f32 / 63.0;
         let s = wall_sample(&t, d, h);
@@ -262,22 +293,19 @@ fn floor_density(offset: f32, layer: usize, walls: bool) -> f32 {
 
 #[test]
 fn wall_model_replaces_the_missing_lattice() {
-    // Measured (s = 0.02, h = 2 s, first lattice layer at offset * s above the floor):
+    // Measured (s = 0.02, h = 2 s, first lattice layer at offset * s above the floor, density
+    // from the spiky kernel):
     //   offset  layer 0 walls on / off   layer 1 walls on / off
-    //   0.5     1025.8 / 809.1           1002.5 / 1000.0
-    //   0.556   ~1000  / 809.1           (D(0.278) = 0.1909 = the missing layer's share)
-    //   0.75     924.0 / 809.1           1000.1 / 1000.0
-    // Without walls layer 0 lacks the one lattice layer within h below it (19 % of rho0). With
-    // the first layer at s/2 the continuum overshoots by 2.6 %: the one-layer midpoint rule
-    // behind the lattice is coarse at h = 2 s. The offset 0.556 s matches it exactly.
+    //   0.5     1000.0 / 886.5           1000.0 / 1000.0
+    // Without walls layer 0 lacks the lattice layer within h below it (11 % of rho0). The wall
+    // model is that missing lattice (planes at s/2 + k s behind the wall, smeared in-plane):
+    // the in-plane smearing is what remains of the difference. The continuum of the same kernel
+    // from the wall plane (spacing 0) overshoots by 6.5 %.
     let on0 = floor_density(0.5, 0, true);
     let off0 = floor_density(0.5, 0, false);
     let on1 = floor_density(0.5, 1, true);
     println!("first layer at s/2: layer 0 walls on {on0} off {off0}; layer 1 walls on {on1}");
-    assert!((on0 - 1000.0).abs() < 30.0, "layer 0 at s/2 with walls: rho = {on0}");
-    assert!((on1 - 1000.0).abs() < 5.0, "layer 1 at 3s/2 with walls: rho = {on1}");
-    assert!(off0 < 850.0, "layer 0 without walls: rho = {off0}");
-    let best = floor_density(0.556, 0, true);
-    println!("first layer at 0.556 s: layer 0 walls on {best}");
-    assert!((best - 1000.0).abs() < 2.0, "layer 0 at 0.556 s with walls: rho = {best}");
+    assert!((on0 - 1000.0).abs() < 2.0, "layer 0 at s/2 with walls: rho = {on0}");
+    assert!((on1 - 1000.0).abs() < 2.0, "layer 1 at 3s/2 with walls: rho = {on1}");
+    assert!(off0 < 900.0, "layer 0 without walls: rho = {off0}");
 }

@@ -21,9 +21,19 @@ struct Params {
     walls: u32,
     cell_size: f32,
     cell_reach: u32,
+    spacing: f32,
+    artificial_viscosity: f32,
+    _pad1: f32,
+    _pad2: f32,
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
+
+// The time step of the current substep (s). Every stage reads dt through this function, so the
+// adaptive step can move it from the uniform into GPU-written state in one place.
+fn time_step() -> f32 {
+    return params.dt;
+}
 
 // Whether x is neither infinite nor NaN (stages flag what they cannot store: FLAG_* in the prelude).
 fn finite(x: f32) -> bool {

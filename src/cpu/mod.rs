@@ -5,6 +5,7 @@
 
 pub mod cells;
 pub mod density;
+pub mod energy;
 pub mod forces;
 pub mod integrate;
 pub mod kernel;
@@ -97,7 +98,7 @@ pub fn for_each_neighbour(
 #[derive(Clone, Debug)]
 pub struct CpuSim {
     pub params: SimParams,
-    /// Wall table for `params.h` (`kernel::wall_table`).
+    /// Wall table for `params` (`kernel::wall_table`).
     pub table: [[f32; 4]; WALL_TABLE_LEN],
     /// Positions (m), velocities (m/s) and stable ids, in the order of the last step's slots.
     pub pos: Vec<[f32; 4]>,
@@ -126,7 +127,7 @@ impl CpuSim {
         let n = pos.len();
         vel.resize(n, [0.0; 4]);
         CpuSim {
-            table: kernel::wall_table(params.h),
+            table: kernel::wall_table(&params),
             params,
             pos,
             vel,
@@ -135,6 +136,11 @@ impl CpuSim {
             normal: vec![[0.0; 4]; n],
             flags: 0,
         }
+    }
+
+    /// The time step of the next substep (s); stages take it as an argument.
+    pub fn dt(&self) -> f32 {
+        self.params.dt
     }
 
     fn run_to_normals(&self) -> Analysed {

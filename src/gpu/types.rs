@@ -82,9 +82,16 @@ gpu_struct! {
         pub cell_size: f32,
         /// Cells searched on each side of a particle's cell: ceil(h / cell_size), 1 or 2.
         pub cell_reach: u32,
+        /// Lattice spacing s of the fluid blocks, m: the layer spacing of the wall model
+        /// (`cpu::kernel::wall_table`); 0 gives the continuum walls.
+        pub spacing: f32,
+        /// Monaghan's artificial viscosity coefficient alpha c h, m^2/s (0 = off).
+        pub artificial_viscosity: f32,
+        pub _pad1: f32,
+        pub _pad2: f32,
     }
 }
-const _: () = assert!(std::mem::size_of::<SimParams>() == 128);
+const _: () = assert!(std::mem::size_of::<SimParams>() == 144);
 
 gpu_struct! {
     /// One level of the sort's prefix sum: its element count.

@@ -36,6 +36,10 @@ pub struct SimulationCfg {
     pub dt_max: f32,
     /// Fraction of the normal velocity kept on a wall bounce.
     pub restitution: f32,
+    /// Monaghan's artificial viscosity alpha (dimensionless; 0 = off): numerical damping of
+    /// approaching pairs, docs/physics.md "Numerical damping".
+    #[default = 0.01]
+    pub artificial_viscosity: f32,
     /// Wall boundary model on/off (docs/physics.md).
     #[default = true]
     pub walls: bool,
@@ -81,6 +85,7 @@ impl SimulationCfg {
         c.range("cfl", self.cfl, 0.0, 1.0, true)?;
         c.range("dt_max", self.dt_max, 0.0, 1.0, true)?;
         c.range("restitution", self.restitution, 0.0, 1.0, false)?;
+        c.range("artificial_viscosity", self.artificial_viscosity, 0.0, 1.0, false)?;
         if !(1..=2).contains(&self.cells_per_h) {
             return Err(c.err("cells_per_h", format!("{} is out of range; allowed: 1 or 2", self.cells_per_h)));
         }

@@ -6,6 +6,7 @@ use crate::error::Result;
 use crate::gpu::types::{SimParams, WALL_TABLE_LEN};
 use crate::scene::{Backend, Hashing, Scene};
 
+#[derive(Clone, Debug)]
 pub struct SimSetup {
     pub params: SimParams,
     pub table: [[f32; 4]; WALL_TABLE_LEN],
@@ -106,10 +107,14 @@ impl SimSetup {
             walls: sim.walls as u32,
             cell_size,
             cell_reach: cells_per_h,
+            spacing,
+            artificial_viscosity: sim.artificial_viscosity * sim.speed_of_sound * h,
+            _pad1: 0.0,
+            _pad2: 0.0,
         };
         Ok(SimSetup {
             params,
-            table: kernel::wall_table(h),
+            table: kernel::wall_table(&params),
             pos: sampled.pos.iter().map(|p| [p[0], p[1], p[2], 1.0]).collect(),
             vel: sampled.vel.iter().map(|v| [v[0], v[1], v[2], 0.0]).collect(),
             substeps,

@@ -77,7 +77,8 @@ pub struct RenderArgs {
     /// Do not write the PNG frame sequence (with --video or --export; --set output.png=false).
     #[arg(long)]
     pub no_frames: bool,
-    /// Particle cache format to export each frame: ply or vtk (repeatable; --set output.export=[...]).
+    /// What to export each frame: a particle cache (ply, vtk) or the surface mesh (mesh; see [mesh])
+    /// (repeatable; --set output.export=[...]).
     #[arg(long)]
     pub export: Vec<String>,
     /// Export particles every K frames (default 1; --set output.export_every=K).

@@ -11,6 +11,7 @@ use super::lock::{lock_path_for_file, RunLock, LOCK_FILE};
 use super::manifest::{content_hash, differences, scene_content, Kind, Manifest, Status, MANIFEST_FILE};
 use super::names::{frames_in, FrameFile, FrameName};
 use super::particles::{particle_caches, ExportFormat, ExportSchedule, INDEX_FILE, PVD_FILE};
+use super::mesh::MeshCache;
 use super::png::PngSequence;
 use super::video::{self, VideoWriter, DEFAULT_CRF};
 use super::{FrameData, Output, Place, RunStart};
@@ -78,6 +79,7 @@ fn is_run_file(kind: Kind, name: &str) -> bool {
         || match kind {
             Kind::Frames => frame == Some(FrameFile::Png),
             Kind::Particles => matches!(frame, Some(FrameFile::Ply | FrameFile::Vtk)) || name == INDEX_FILE || name == PVD_FILE,
+            Kind::Mesh => matches!(frame, Some(FrameFile::Obj | FrameFile::Ply | FrameFile::Vtk)),
         }
 }
 
@@ -144,6 +146,9 @@ impl Outputs {
         let formats: Vec<ExportFormat> = o.export.clone();
         for cache in particle_caches(&particles_dir(scene), &formats, ExportSchedule::from_output(o)) {
             list.push(Box::new(cache));
+        }
+        if formats.contains(&ExportFormat::Mesh) {
+            list.push(Box::new(MeshCache::from_scene(scene)));
         }
         Self::new(list, scene, opts)
     }
@@ -302,14 +307,18 @@ impl Outputs {
 /// Frame files outside the manifest's range left in `dir` by an earlier, longer run of the same
 /// scene: named in the summary so a shorter re-run is not mistaken for a complete clip.
 fn stale_frames_note(dir: &Path, kind: Kind, m: &Manifest) -> Option<String> {
-    let file = if kind == Kind::Frames { FrameFile::Png } else { FrameFile::Ply };
+    let files: &[FrameFile] = match kind {
+        Kind::Frames => &[FrameFile::Png],
+        Kind::Particles => &[FrameFile::Ply, FrameFile::Vtk],
+        Kind::Mesh => &[FrameFile::Obj, FrameFile::Ply, FrameFile::Vtk],
+    };
     let next = m.frames.next_frame;
-    let mut stale: Vec<u32> = frames_in(dir, file).ok()?.into_iter().map(|(n, _)| n).filter(|&n| n >= next).collect();
-    if kind == Kind::Particles {
-        stale.extend(frames_in(dir, FrameFile::Vtk).ok()?.into_iter().map(|(n, _)| n).filter(|&n| n >= next));
-        stale.sort();
-        stale.dedup();
+    let mut stale = Vec::new();
+    for &file in files {
+        stale.extend(frames_in(dir, file).ok()?.into_iter().map(|(n, _)| n).filter(|&n| n >= next));
     }
+    stale.sort();
+    stale.dedup();
     (!stale.is_empty()).then(|| {
         format!(
             "{} frame file(s) numbered {next:05} and above in {} are from an earlier run; its {MANIFEST_FILE} and \

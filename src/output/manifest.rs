@@ -31,6 +31,8 @@ pub enum Kind {
     Frames,
     /// Particle caches (PLY / VTK) and their indexes.
     Particles,
+    /// Surface meshes (`--export mesh`).
+    Mesh,
 }
 
 /// How the run that wrote the folder ended (`Running` while it runs, and after a crash).
@@ -111,7 +113,7 @@ pub struct Manifest {
 
 /// The scene keys that change a folder's files, as canonical JSON (sorted keys): everything but
 /// where and how much is written (`output.*` except `fps`), the name (it is the folder) and the
-/// description; particle caches also leave out `render` and `camera`.
+/// description; particle caches and meshes also leave out `render` and `camera`, meshes add `mesh`.
 pub fn scene_content(scene: &Scene, kind: Kind) -> Value {
     let mut v = json!({
         "domain": scene.domain,
@@ -123,6 +125,9 @@ pub fn scene_content(scene: &Scene, kind: Kind) -> Value {
     if kind == Kind::Frames {
         v["render"] = json!(scene.render);
         v["camera"] = json!(scene.camera);
+    }
+    if kind == Kind::Mesh {
+        v["mesh"] = json!(scene.mesh);
     }
     tidy_floats(&mut v);
     v
@@ -216,7 +221,7 @@ impl Manifest {
                 next_frame: first,
                 total: scene.output.frames,
                 fps: scene.output.fps,
-                schedule: (kind == Kind::Particles).then(|| match scene.output.export_fps {
+                schedule: matches!(kind, Kind::Particles | Kind::Mesh).then(|| match scene.output.export_fps {
                     Some(r) => format!("fps:{r}"),
                     None => format!("every:{}", scene.output.export_every),
                 }),

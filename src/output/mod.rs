@@ -1,4 +1,4 @@
-//! Everything a run writes: PNG frame sequences, video, particle caches (PLY, VTK). Each is an
+//! Everything a run writes: PNG frame sequences, video, particle caches (PLY, VTK), surface meshes. Each is an
 //! `Output` (begin, one call per frame with the image and, when it asked for them, the
 //! particles, finish), and a run holds them in one `Outputs` list built from the scene's
 //! `[output]` settings (`list.rs`). The list also owns what makes a folder trustworthy: one run
@@ -10,6 +10,7 @@ pub mod cache;
 pub mod list;
 pub mod lock;
 pub mod manifest;
+pub mod mesh;
 pub mod names;
 pub mod particles;
 pub mod png;

@@ -10,6 +10,8 @@ pub enum FrameFile {
     Png,
     Ply,
     Vtk,
+    /// Surface meshes (`--export mesh` with `mesh.format = "obj"`).
+    Obj,
 }
 
 impl FrameFile {
@@ -19,6 +21,7 @@ impl FrameFile {
             FrameFile::Png => "png",
             FrameFile::Ply => "ply",
             FrameFile::Vtk => "vtk",
+            FrameFile::Obj => "obj",
         }
     }
 }
@@ -42,7 +45,7 @@ impl FrameName {
     /// Parses `frame_<digits>.<ext>` (exact, lower-case extension); `None` for any other name.
     pub fn parse(name: &str) -> Option<FrameName> {
         let (stem, ext) = name.strip_prefix("frame_")?.rsplit_once('.')?;
-        let kind = [FrameFile::Png, FrameFile::Ply, FrameFile::Vtk].into_iter().find(|k| k.ext() == ext)?;
+        let kind = [FrameFile::Png, FrameFile::Ply, FrameFile::Vtk, FrameFile::Obj].into_iter().find(|k| k.ext() == ext)?;
         if stem.is_empty() || !stem.bytes().all(|b| b.is_ascii_digit()) {
             return None;
         }

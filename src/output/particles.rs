@@ -33,19 +33,25 @@ impl ExportFormat {
         FrameName::new(frame, self.frame_file()).to_string()
     }
 
-    /// The frame file kind of this format.
+    /// The frame file kind of this format (`mesh` files take `mesh.format`'s).
     pub fn frame_file(self) -> FrameFile {
         match self {
-            ExportFormat::Ply => FrameFile::Ply,
+            ExportFormat::Ply | ExportFormat::Mesh => FrameFile::Ply,
             ExportFormat::Vtk => FrameFile::Vtk,
         }
     }
 
-    /// Encodes one frame in this format.
+    /// Whether this is a particle cache format (not `mesh`).
+    pub fn is_particles(self) -> bool {
+        self != ExportFormat::Mesh
+    }
+
+    /// Encodes one frame in this particle format.
     pub fn encode(self, frame: &ParticleFrame) -> Result<Vec<u8>> {
         match self {
             ExportFormat::Ply => encode_ply(frame),
             ExportFormat::Vtk => encode_vtk(frame),
+            ExportFormat::Mesh => Err(TidalError::Other("`mesh` is not a particle cache format (see output::mesh)".into())),
         }
     }
 }
@@ -274,12 +280,12 @@ pub struct ParticleCache {
     first: u32,
 }
 
-/// The caches of `formats` (deduplicated, in order) in `dir`, sharing one index.
+/// The caches of the particle formats among `formats` (deduplicated, in order) in `dir`, sharing one index.
 pub fn particle_caches(dir: &Path, formats: &[ExportFormat], schedule: ExportSchedule) -> Vec<ParticleCache> {
     let index = ParticleIndex::new(dir.to_path_buf());
     let mut seen = Vec::new();
     for &f in formats {
-        if !seen.contains(&f) {
+        if f.is_particles() && !seen.contains(&f) {
             seen.push(f);
         }
     }

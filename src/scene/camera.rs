@@ -227,7 +227,7 @@ impl CameraCfg {
     /// The keys and orbit themselves, then the camera of every frame (or of a million frames
     /// spread evenly over a longer clip).
     fn validate_move(&self, scene: &Scene) -> Checked {
-        let moving = if self.orbit.is_some() { "camera.orbit" } else { "[[camera.key]]" };
+        let moving = if self.orbit.is_some() { "camera.orbit" } else { "camera.key" };
         if self.orbit.is_some() && !self.key.is_empty() {
             return Err(invalid(
                 "camera.orbit",
@@ -237,7 +237,7 @@ impl CameraCfg {
         if self.position.is_some() {
             return Err(invalid(
                 "camera.position",
-                format!("is not used when {moving} moves the camera; remove it (each key gives its own position)"),
+                format!("is not used when {moving} moves the camera; remove it (the move gives the eye at every time)"),
             ));
         }
         if let Some(o) = &self.orbit {

@@ -36,7 +36,7 @@ macro_rules! names {
     )*};
 }
 
-names!(Hashing: "hashing mode", Backend: "backend", Pass: "pass", Smoothing: "smoothing", ExportFormat: "particle export format");
+names!(Hashing: "hashing mode", Backend: "backend", Pass: "pass", Smoothing: "smoothing", ExportFormat: "export format", MeshFormat: "mesh format");
 
 /// Neighbour-search (hashing) mode.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -101,8 +101,9 @@ pub enum Smoothing {
     CurvatureFlow,
 }
 
-/// A particle cache format (`output.export`); the name is also the file extension. Parsing
-/// from the command line ignores case.
+/// What `output.export` writes per exported frame: a particle cache format (the name is also the
+/// file extension) or `mesh`, the fluid's surface mesh (`[mesh]`). Parsing from the command line
+/// ignores case.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[derive(Display, EnumString, IntoStaticStr, VariantArray, EnumCount)]
 #[serde(rename_all = "lowercase")]
@@ -111,5 +112,22 @@ pub enum ExportFormat {
     /// Binary little-endian PLY 1.0, one vertex per particle.
     Ply,
     /// Legacy VTK 4.2, binary (big-endian), unstructured grid of vertices.
+    Vtk,
+    /// A triangle mesh of the fluid surface in `<dir>/<name>/mesh/`, in `mesh.format`.
+    Mesh,
+}
+
+/// The file format of surface meshes (`mesh.format`); the name is also the file extension.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Display, EnumString, IntoStaticStr, VariantArray, EnumCount)]
+#[serde(rename_all = "lowercase")]
+#[strum(serialize_all = "lowercase", ascii_case_insensitive, parse_err_ty = TidalError, parse_err_fn = MeshFormat::parse_error)]
+pub enum MeshFormat {
+    /// Wavefront OBJ (text): Blender, Houdini, most tools.
+    Obj,
+    /// Binary little-endian PLY 1.0 with vertices and triangles.
+    #[default]
+    Ply,
+    /// Legacy VTK 4.2 POLYDATA, binary (big-endian): ParaView.
     Vtk,
 }

@@ -13,6 +13,7 @@ mod domain;
 mod enums;
 mod fluid;
 mod material;
+mod mesh;
 mod messages;
 mod output;
 mod overrides;
@@ -29,9 +30,10 @@ use toml::{Table, Value};
 
 pub use camera::{catmull_rom, frame_time, CameraCfg, CameraKey, Orbit, Pose};
 pub use domain::Domain;
-pub use enums::{Backend, ExportFormat, Hashing, Pass, Smoothing};
+pub use enums::{Backend, ExportFormat, Hashing, MeshFormat, Pass, Smoothing};
 pub use fluid::FluidBlock;
 pub use material::Material;
+pub use mesh::MeshCfg;
 pub use output::OutputCfg;
 pub use overrides::Override;
 pub use render::RenderCfg;
@@ -74,6 +76,9 @@ pub struct Scene {
     pub material: Material,
     #[serde(default)]
     pub output: OutputCfg,
+    /// Surface meshes of `--export mesh`.
+    #[serde(default)]
+    pub mesh: MeshCfg,
     #[serde(default)]
     pub render: RenderCfg,
     #[serde(default)]
@@ -405,6 +410,7 @@ impl Scene {
         self.simulation.validate(self)?;
         self.material.validate(self)?;
         self.output.validate(self)?;
+        self.mesh.validate(self)?;
         self.render.validate(self)?;
         self.camera.validate(self)?;
         // Checks across sections, once each is valid on its own.

@@ -327,13 +327,14 @@ pub struct MeshCache {
     schedule: ExportSchedule,
     writer: Option<BackgroundWriter<Job>>,
     first: u32,
-    /// Reconstruction time since the last `take_timing`, ns.
+    /// Reconstruction time since the last `take_timing`, and over the whole run, ns.
     busy_ns: Arc<AtomicU64>,
+    total_ns: Arc<AtomicU64>,
 }
 
 impl MeshCache {
     pub fn new(dir: PathBuf, settings: MeshSettings, schedule: ExportSchedule) -> Self {
-        MeshCache { dir, settings, schedule, writer: None, first: 0, busy_ns: Arc::new(AtomicU64::new(0)) }
+        MeshCache { dir, settings, schedule, writer: None, first: 0, busy_ns: Arc::new(AtomicU64::new(0)), total_ns: Arc::new(AtomicU64::new(0)) }
     }
 
     /// The mesh output `scene` asks for.
@@ -355,12 +356,15 @@ impl MeshCache {
             return Ok(());
         }
         prepare_dir(&self.dir)?;
-        let (dir, settings, busy) = (self.dir.clone(), self.settings.clone(), Arc::clone(&self.busy_ns));
+        let (dir, settings) = (self.dir.clone(), self.settings.clone());
+        let (busy, total) = (Arc::clone(&self.busy_ns), Arc::clone(&self.total_ns));
         let format = settings.cfg.format;
         self.writer = Some(BackgroundWriter::start("mesh", 1, 1, first, move |frame, job: Job| {
             let t0 = Instant::now();
             let mesh = reconstruct(&job.pos, &settings).map_err(|e| TidalError::Other(format!("frame {}: {e}", job.frame)))?;
-            busy.fetch_add(t0.elapsed().as_nanos() as u64, Ordering::Relaxed);
+            let ns = t0.elapsed().as_nanos() as u64;
+            busy.fetch_add(ns, Ordering::Relaxed);
+            total.fetch_add(ns, Ordering::Relaxed);
             let name = FrameName::new(frame, format.frame_file()).to_string();
             write_atomic(&dir.join(name), &encode(format, &mesh, job.frame, job.time))
         })?);
@@ -423,7 +427,9 @@ impl Output for MeshCache {
     }
 
     fn notes(&self) -> Vec<String> {
-        vec![format!("surface meshes ({}): {} frames in {}", self.settings.cfg.format, self.frames_written(), self.dir.display())]
+        let n = self.frames_written();
+        let mean = if n > 0 { format!(", {:.0} ms per frame to reconstruct", self.total_ns.load(Ordering::Relaxed) as f64 / 1e6 / n as f64) } else { String::new() };
+        vec![format!("surface meshes ({}): {n} frames in {}{mean}", self.settings.cfg.format, self.dir.display())]
     }
 }
 

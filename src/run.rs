@@ -53,7 +53,7 @@ impl RenderJob {
                     scene.output.fps = cache.clip_fps();
                     scene.output.frames = cache.clip_total();
                     let same = |a: &Path, b: &Path| a.canonicalize().ok().zip(b.canonicalize().ok()).is_some_and(|(x, y)| x == y);
-                    if !scene.output.export.is_empty() && same(&list::particles_dir(&scene), dir) {
+                    if scene.output.export.iter().any(|f| f.is_particles()) && same(&list::particles_dir(&scene), dir) {
                         return Err(TidalError::Usage(format!(
                             "--from {}: --export would write particle caches into the cache being read; give another --out",
                             dir.display()

@@ -17,7 +17,7 @@ use rayon::prelude::*;
 use splashsurf_lib::mesh::{Mesh3d, TriMesh3d};
 use splashsurf_lib::nalgebra::Vector3;
 use splashsurf_lib::sph_interpolation::SphInterpolator;
-use splashsurf_lib::{Parameters, SpatialDecomposition};
+use splashsurf_lib::Parameters;
 
 use super::atomic::{prepare_dir, write_atomic};
 use super::manifest::Kind;
@@ -26,7 +26,6 @@ use super::particles::ExportSchedule;
 use super::writer::BackgroundWriter;
 use super::{FrameData, Output, Place, RunStart};
 use crate::error::{Result, TidalError};
-use crate::progress::{Clock, StageTiming};
 use crate::scene::{MeshCfg, MeshFormat, Scene};
 
 /// A triangle mesh: vertex positions (m), unit vertex normals pointing out of the fluid, and
@@ -64,7 +63,6 @@ fn parameters(s: &MeshSettings) -> Parameters<f32> {
     let mut p = Parameters::new(r, 2.0 * s.cfg.smoothing_length * r, s.cfg.cube_size * r);
     p.rest_density = 1.0;
     p.iso_surface_threshold = s.cfg.iso_threshold;
-    p.spatial_decomposition = SpatialDecomposition::default();
     p.global_neighborhood_list = s.cfg.smoothing_weights && s.cfg.smoothing_iterations > 0;
     p
 }
@@ -76,9 +74,9 @@ pub fn reconstruct(pos: &[[f32; 3]], s: &MeshSettings) -> Result<SurfaceMesh> {
     }
     let particles: Vec<Vector3<f32>> = pos.par_iter().map(v3).collect();
     let params = parameters(s);
-    let recon = splashsurf_lib::reconstruct_surface::<i64, f32>(&particles, &params)
+    let mut recon = splashsurf_lib::reconstruct_surface::<i64, f32>(&particles, &params)
         .map_err(|e| TidalError::Other(format!("surface reconstruction of {} particles failed: {e:#}", pos.len())))?;
-    let mut mesh = recon.mesh.clone();
+    let mut mesh = std::mem::take(&mut recon.mesh);
     let connectivity = if s.cfg.cleanup {
         splashsurf_lib::postprocessing::marching_cubes_cleanup(&mut mesh, &recon.grid, None, 5, false)
     } else {
@@ -327,14 +325,14 @@ pub struct MeshCache {
     schedule: ExportSchedule,
     writer: Option<BackgroundWriter<Job>>,
     first: u32,
-    /// Reconstruction time since the last `take_timing`, and over the whole run, ns.
-    busy_ns: Arc<AtomicU64>,
+    /// Reconstruction time over the run, ns (for the summary: the work runs behind the frames,
+    /// so it has no row in the per-frame stage table).
     total_ns: Arc<AtomicU64>,
 }
 
 impl MeshCache {
     pub fn new(dir: PathBuf, settings: MeshSettings, schedule: ExportSchedule) -> Self {
-        MeshCache { dir, settings, schedule, writer: None, first: 0, busy_ns: Arc::new(AtomicU64::new(0)), total_ns: Arc::new(AtomicU64::new(0)) }
+        MeshCache { dir, settings, schedule, writer: None, first: 0, total_ns: Arc::new(AtomicU64::new(0)) }
     }
 
     /// The mesh output `scene` asks for.
@@ -357,14 +355,12 @@ impl MeshCache {
         }
         prepare_dir(&self.dir)?;
         let (dir, settings) = (self.dir.clone(), self.settings.clone());
-        let (busy, total) = (Arc::clone(&self.busy_ns), Arc::clone(&self.total_ns));
+        let total = Arc::clone(&self.total_ns);
         let format = settings.cfg.format;
         self.writer = Some(BackgroundWriter::start("mesh", 1, 1, first, move |frame, job: Job| {
             let t0 = Instant::now();
             let mesh = reconstruct(&job.pos, &settings).map_err(|e| TidalError::Other(format!("frame {}: {e}", job.frame)))?;
-            let ns = t0.elapsed().as_nanos() as u64;
-            busy.fetch_add(ns, Ordering::Relaxed);
-            total.fetch_add(ns, Ordering::Relaxed);
+            total.fetch_add(t0.elapsed().as_nanos() as u64, Ordering::Relaxed);
             let name = FrameName::new(frame, format.frame_file()).to_string();
             write_atomic(&dir.join(name), &encode(format, &mesh, job.frame, job.time))
         })?);
@@ -420,10 +416,6 @@ impl Output for MeshCache {
             Some(w) => w.finish(),
             None => Ok(()),
         }
-    }
-
-    fn take_timing(&mut self) -> Option<StageTiming> {
-        Some(StageTiming { name: "mesh".into(), ms: self.busy_ns.swap(0, Ordering::Relaxed) as f64 / 1.0e6, clock: Clock::Host })
     }
 
     fn notes(&self) -> Vec<String> {

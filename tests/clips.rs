@@ -138,9 +138,9 @@ fn camera_paths_pass_through_keys_and_orbits_close() {
         [(b[0] - a[0]) / (2.0 * eps), (b[1] - a[1]) / (2.0 * eps)]
     };
     assert!(v(eps).iter().all(|x| x.abs() < 1e-3), "start velocity {:?}", v(eps));
-    // Continuous velocity through an interior key: the tangent (p2 - p0) / (t2 - t0) = (1, 1).
+    // Continuous velocity through an interior key: the tangent (p2 - p0) / (t2 - t0) = (2/3, 1).
     for side in [v(1.0 - 1e-4), v(1.0 + 1e-4)] {
-        assert!((side[0] - 1.0).abs() < 1e-2 && (side[1] - 1.5).abs() < 1e-2, "velocity at key 1: {side:?}");
+        assert!((side[0] - 2.0 / 3.0).abs() < 1e-2 && (side[1] - 1.0).abs() < 1e-2, "velocity at key 1: {side:?}");
     }
 
     let scene = Scene::from_toml_str(

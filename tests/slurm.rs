@@ -142,10 +142,9 @@ impl Cluster {
             if ready() {
                 return Ok(());
             }
-            for (name, c) in self.daemons.iter_mut() {
-                if let Ok(Some(status)) = c.try_wait() {
-                    return Err(format!("{name} exited ({status}) while waiting for {what}: {}{}", self.log(&format!("{name}.out")), self.log(&format!("{name}.log"))));
-                }
+            let exited = self.daemons.iter_mut().find_map(|(name, c)| c.try_wait().ok().flatten().map(|s| (*name, s)));
+            if let Some((name, status)) = exited {
+                return Err(format!("{name} exited ({status}) while waiting for {what}: {}{}", self.log(&format!("{name}.out")), self.log(&format!("{name}.log"))));
             }
             std::thread::sleep(Duration::from_millis(200));
         }

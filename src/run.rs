@@ -1,7 +1,8 @@
-//! One `tidal render` run: simulate, render and write every frame, reporting progress as
-//! events. Runs on a worker thread that owns the GPU; watchers only see the events.
+//! One `tidal render` run: simulate (or load from a particle cache), render and write every
+//! frame of its range, reporting progress as events. Runs on a worker thread that owns the GPU;
+//! watchers only see the events. Each frame's camera comes from the frame's time.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crossbeam_channel::{Receiver, Sender};
@@ -9,15 +10,17 @@ use crossbeam_channel::{Receiver, Sender};
 use crate::checkpoint::{self, Policy, Schedule};
 use crate::driver::{FrameDriver, FrameRequest, FrameResult};
 use crate::error::{Result, TidalError};
+use crate::frame_source::{state_of, FramePlan, FrameRange, FrameSource, ReadAhead};
 use crate::gpu::GpuContext;
 use crate::output::list::{self, RunEnd};
 use crate::output::{FrameData, FrameInfo, FrameName, Image, OutputOptions, Outputs, ParticleFrame, RunStart};
-use crate::progress::{Command, Event, FrameStats, Preview, RunInfo, StageStats, Summary};
-use crate::render::{Camera, ColorMode, FluidPass, FluidView, FrameView};
-use crate::scene::{Pass, Scene};
-use crate::sim::SimSetup;
+use crate::progress::{Clock, Command, Event, FrameStats, Preview, RunInfo, StageStats, Summary};
+use crate::render::{scene_camera, ColorMode, FluidPass, FluidView, FrameView};
+use crate::scene::{frame_time, Hashing, Pass, Scene};
+use crate::sim::{GpuState, SimSetup};
 
-/// What to run: a validated scene (with command-line overrides applied) and its outputs.
+/// What to run: a validated scene (with command-line overrides applied), its outputs, and which
+/// frames it renders from where.
 pub struct RenderJob {
     pub scene: Scene,
     /// Every output of the run (PNG frames, video, particle caches), checked and locked.
@@ -25,14 +28,47 @@ pub struct RenderJob {
     /// When to write checkpoints (`--checkpoint-every`), and whether to continue from the last one.
     pub checkpoints: Policy,
     pub resume: bool,
+    pub plan: FramePlan,
 }
 
 impl RenderJob {
-    /// A job for `scene` with the outputs its `[output]` section asks for. Fails, before any
-    /// simulation, when an output cannot be written or its folder is taken (see `Outputs`).
+    /// A job that simulates and writes every frame of `scene`, with the outputs its `[output]`
+    /// section asks for. Fails, before any simulation, when an output cannot be written or its
+    /// folder is taken (see `Outputs`).
     pub fn new(scene: Scene, opts: &OutputOptions) -> Result<RenderJob> {
+        RenderJob::planned(scene, opts, None, None)
+    }
+
+    /// A job for `range` of the clip (all of it when None), simulated, or loaded from the
+    /// particle cache `from` (`tidal render --from DIR`). A cache run checks that `scene` is the
+    /// one the cache was simulated from, and its clip is the cache's: every cached frame, at the
+    /// cache's rate (see `output::cache`).
+    pub fn planned(mut scene: Scene, opts: &OutputOptions, from: Option<&Path>, range: Option<&FrameRange>) -> Result<RenderJob> {
+        let plan = match from {
+            None => {
+                let total = scene.output.frames;
+                let range = FrameRange::resolve(range, total, &format!("output.frames = {total}"))?;
+                FramePlan { source: FrameSource::Simulate, range }
+            }
+            Some(dir) => {
+                let plan = FramePlan::from_cache(dir, range)?;
+                if let FrameSource::Cache { cache, .. } = &plan.source {
+                    cache.check_scene(&scene)?;
+                    scene.output.fps = cache.clip_fps();
+                    scene.output.frames = cache.clip_total();
+                    let same = |a: &Path, b: &Path| a.canonicalize().ok().zip(b.canonicalize().ok()).is_some_and(|(x, y)| x == y);
+                    if scene.output.export.iter().any(|f| f.is_particles()) && same(&list::particles_dir(&scene), dir) {
+                        return Err(TidalError::Usage(format!(
+                            "--from {}: --export would write particle caches into the cache being read; give another --out",
+                            dir.display()
+                        )));
+                    }
+                }
+                plan
+            }
+        };
         let outputs = Outputs::from_scene(&scene, opts)?;
-        Ok(RenderJob { scene, outputs, checkpoints: Policy::default(), resume: false })
+        Ok(RenderJob { scene, outputs, plan, checkpoints: Policy::default(), resume: false })
     }
 
     /// `<out_root>/<scene>/<pass>`.
@@ -68,13 +104,11 @@ pub fn fluid_view(scene: &Scene, spacing: f32) -> Option<FluidView> {
     })
 }
 
-/// The frame view (camera, colouring) a scene asks for.
+/// The frame view (camera, colouring) a scene asks for, with the camera of time 0 (a run sets
+/// each frame's camera from its time: `scene_camera`).
 pub fn frame_view(scene: &Scene, spacing: f32) -> Result<FrameView> {
-    let (eye, target) = scene.camera.resolved(&scene.domain);
-    let d = &scene.domain;
-    let extent = (0..3).map(|a| d.max[a] - d.min[a]).fold(0.0f32, f32::max);
     Ok(FrameView {
-        camera: Camera::new(eye, target, scene.camera.up, scene.camera.fov_deg, extent),
+        camera: scene_camera(scene, 0.0),
         mode: color_mode(scene.render.pass).unwrap_or(ColorMode::Normals),
         particle_radius: 0.5 * spacing * scene.render.particle_scale,
         background: scene.render.background,
@@ -119,6 +153,16 @@ struct Running<'a, 'c> {
     first: u32,
     /// The checkpoint folder and schedule, when checkpoints are on.
     checkpoints: Option<(PathBuf, Schedule)>,
+    /// One past the last frame of the range.
+    end: u32,
+}
+
+/// A frame loaded from a cache, kept on the host until its image is back.
+struct Loaded {
+    particles: ParticleFrame,
+    state: GpuState,
+    /// Reading and uploading it, ms.
+    read_ms: f64,
 }
 
 impl Running<'_, '_> {
@@ -126,49 +170,42 @@ impl Running<'_, '_> {
     /// output wants it for and, at most once a second, for the health numbers (and on the last
     /// frame).
     fn request(&mut self, f: u32, substeps: u32) -> FrameRequest {
-        let frames = self.scene.output.frames;
-        let health = self.last_health.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0) || f + 1 == frames;
+        let health = self.last_health.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0) || f + 1 == self.end;
         if health {
             self.last_health = Some(Instant::now());
         }
         let state = health || self.outputs.wants_particles(f);
-        FrameRequest { frame: f, substeps: if f > 0 { substeps } else { 0 }, image: true, state, more: f + 1 < frames }
+        FrameRequest { frame: f, substeps: if f > 0 { substeps } else { 0 }, image: true, state, more: f + 1 < self.end }
     }
 
-    /// Writes a finished frame to every output and reports it.
-    fn deliver(&mut self, r: FrameResult) -> Result<()> {
+    /// Writes a finished frame to every output and reports it; `loaded` is its cached state.
+    fn deliver(&mut self, r: FrameResult, loaded: Option<Loaded>) -> Result<()> {
         let f = r.frame;
         let image = r.image.ok_or_else(|| TidalError::Other("internal: a frame came back without its image".into()))?;
         let mut timings = r.timings;
-        let sim_time = r.steps as f64 * self.driver.sim.params.dt as f64;
-        let mut health = r.state.as_ref().map(|s| s.health(&self.driver.sim.params));
-        if let (Some(h), Some(s)) = (health.as_mut(), r.state.as_ref()) {
-            let c = crate::collapse::assess(&s.pos, &s.dens, self.spacing, self.driver.sim.params.rest_density);
-            let verdict = self.collapse.observe(f, &c);
-            h.collapse = Some(c);
-            if let Err(e) = verdict {
-                let _ = self.events.send(Event::Progress(FrameStats {
-                    frame: f,
-                    frames_total: self.scene.output.frames,
-                    sim_time,
-                    steps: r.steps,
-                    elapsed: self.start.elapsed(),
-                    timings: Vec::new(),
-                    health,
-                }));
-                return Err(e);
+        let (sim_time, health, particles) = match loaded {
+            Some(l) => {
+                timings.add("cache-read", l.read_ms, Clock::Host);
+                let health = Some(l.state.health(&self.driver.sim.params));
+                (l.particles.time, health, self.outputs.wants_particles(f).then_some(l.particles))
             }
-        }
-        let particles = match &r.state {
-            Some(state) if self.outputs.wants_particles(f) => Some(particle_frame(state, f, sim_time)),
-            _ => None,
+            None => {
+                let sim_time = r.steps as f64 * self.driver.sim.params.dt as f64;
+                let mut health = r.state.as_ref().map(|s| s.health(&self.driver.sim.params));
+                self.watch_collapse(f, &r, sim_time, &mut health)?;
+                let particles = match &r.state {
+                    Some(state) if self.outputs.wants_particles(f) => Some(particle_frame(state, f, sim_time)),
+                    _ => None,
+                };
+                (sim_time, health, particles)
+            }
         };
         let info = FrameInfo { frame: f, time: sim_time };
         self.outputs.frame(&FrameData { info: &info, image: &image, particles: particles.as_ref() })?;
         for t in self.outputs.take_timings() {
             timings.add(&t.name, t.ms, t.clock);
         }
-        self.written = f + 1;
+        self.written += 1;
         self.stats.record(&timings.0);
         for note in &self.driver.hashing.notes[self.notes_sent..] {
             let _ = self.events.send(Event::Log(note.clone()));
@@ -210,49 +247,135 @@ impl Running<'_, '_> {
         Ok(Some(path))
     }
 
-    /// Collects the frame in flight and writes it.
-    fn drain(&mut self) -> Result<()> {
-        for r in self.driver.finish()? {
-            self.deliver(r)?;
+    /// Adds the collapse assessment of a simulated frame's state to its health; a clearly
+    /// broken run reports the frame and stops with the collapse error.
+    fn watch_collapse(&mut self, f: u32, r: &FrameResult, sim_time: f64, health: &mut Option<crate::progress::Health>) -> Result<()> {
+        let (Some(h), Some(s)) = (health.as_mut(), r.state.as_ref()) else { return Ok(()) };
+        let c = crate::collapse::assess(&s.pos, &s.dens, self.spacing, self.driver.sim.params.rest_density);
+        let verdict = self.collapse.observe(f, &c);
+        h.collapse = Some(c);
+        if let Err(e) = verdict {
+            let _ = self.events.send(Event::Progress(FrameStats {
+                frame: f,
+                frames_total: self.scene.output.frames,
+                sim_time,
+                steps: r.steps,
+                elapsed: self.start.elapsed(),
+                timings: Vec::new(),
+                health: health.clone(),
+            }));
+            return Err(e);
         }
         Ok(())
     }
 
-    /// Simulates, renders and writes every frame, until the end or a `Stop`; returns whether
-    /// it stopped early.
-    fn frames(&mut self, commands: &Receiver<Command>, substeps: u32) -> Result<bool> {
-        let mut paused = false;
-        for f in self.first..self.scene.output.frames {
-            // Commands: stop after the frame in flight, pause between frames.
-            loop {
-                let cmd = if paused { Some(commands.recv().unwrap_or(Command::Stop)) } else { commands.try_recv().ok() };
-                match cmd {
-                    Some(Command::Stop) => {
-                        // Stop after the frame in flight: it is collected and written whole,
-                        // and the state at the start of frame f is checkpointed.
-                        self.drain()?;
-                        if let Some(p) = self.checkpoint(f)? {
-                            let _ = self.events.send(Event::Log(format!("checkpoint: frame {f} in {} (--resume continues from it)", p.display())));
-                        }
-                        return Ok(true);
+    /// Collects the frame in flight and writes it (frames before the range are dropped).
+    fn drain(&mut self, loaded: &mut Vec<(u32, Loaded)>) -> Result<()> {
+        for r in self.driver.finish()? {
+            self.deliver_one(r, loaded)?;
+        }
+        Ok(())
+    }
+
+    fn deliver_one(&mut self, r: FrameResult, loaded: &mut Vec<(u32, Loaded)>) -> Result<()> {
+        if r.image.is_none() {
+            return Ok(());
+        }
+        let l = loaded.iter().position(|(f, _)| *f == r.frame).map(|i| loaded.remove(i).1);
+        self.deliver(r, l)
+    }
+
+    /// Handles the commands waiting before frame `f`: stop after the frame in flight (and
+    /// checkpoint the state at the start of `f`), pause. Returns true to stop.
+    fn commands(&mut self, f: u32, commands: &Receiver<Command>, paused: &mut bool, loaded: &mut Vec<(u32, Loaded)>) -> Result<bool> {
+        loop {
+            let cmd = if *paused { Some(commands.recv().unwrap_or(Command::Stop)) } else { commands.try_recv().ok() };
+            match cmd {
+                Some(Command::Stop) => {
+                    // Stop after the frame in flight: it is collected and written whole,
+                    // and the state at the start of frame f is checkpointed.
+                    self.drain(loaded)?;
+                    if let Some(p) = self.checkpoint(f)? {
+                        let _ = self.events.send(Event::Log(format!("checkpoint: frame {f} in {} (--resume continues from it)", p.display())));
                     }
-                    Some(Command::Pause) => {
-                        paused = true;
-                        self.drain()?;
-                    }
-                    Some(Command::Resume) => paused = false,
-                    None => break,
+                    return Ok(true);
                 }
+                Some(Command::Pause) => {
+                    *paused = true;
+                    self.drain(loaded)?;
+                }
+                Some(Command::Resume) => *paused = false,
+                None => return Ok(false),
+            }
+        }
+    }
+
+    /// Simulates from frame 0 and renders and writes the frames of `range`, until the end or a
+    /// `Stop`; returns whether it stopped early. Frames before the range go through the same
+    /// steps (and the same driver calls) as in a whole run, without being read back or written.
+    fn simulate(&mut self, commands: &Receiver<Command>, substeps: u32, range: std::ops::Range<u32>) -> Result<bool> {
+        let mut paused = false;
+        let mut none = Vec::new();
+        let fps = self.scene.output.fps;
+        if range.start > 0 {
+            let _ = self.events.send(Event::Log(format!(
+                "simulating frames 0..{} before --frame-range {}..{} (not written)",
+                range.start, range.start, range.end
+            )));
+        }
+        for f in self.first..range.end {
+            if self.commands(f, commands, &mut paused, &mut none)? {
+                return Ok(true);
             }
             if self.checkpoints.as_ref().is_some_and(|(_, s)| s.due(f)) {
                 self.checkpoint(f)?;
             }
-            let req = self.request(f, substeps);
+            self.driver.view.camera = scene_camera(self.scene, frame_time(f, fps));
+            let mut req = self.request(f, substeps);
+            if f < range.start {
+                req.image = false;
+                req.state = false;
+            }
             for r in self.driver.submit(req)? {
-                self.deliver(r)?;
+                self.deliver_one(r, &mut none)?;
             }
         }
-        self.drain()?;
+        self.drain(&mut none)?;
+        Ok(false)
+    }
+
+    /// Loads, renders and writes every frame of a particle cache, until the end or a `Stop`.
+    fn from_cache(&mut self, commands: &Receiver<Command>, cache_fps: f32, frames: &[crate::output::cache::CachedFrame]) -> Result<bool> {
+        let ctx = self.ctx;
+        let mut paused = false;
+        let mut loaded: Vec<(u32, Loaded)> = Vec::new();
+        let mut reader = ReadAhead::start(frames.to_vec())?;
+        let n = self.driver.sim.num_particles() as usize;
+        for cf in frames {
+            if self.commands(cf.clip_frame, commands, &mut paused, &mut loaded)? {
+                return Ok(true);
+            }
+            let t0 = Instant::now();
+            let particles = reader.next()?;
+            if particles.pos.len() != n {
+                return Err(TidalError::Other(format!(
+                    "{}: {} particles, but the scene has {n}",
+                    cf.ply.display(),
+                    particles.pos.len()
+                )));
+            }
+            let state = state_of(&particles);
+            self.driver.sim.load_state(ctx, &state)?;
+            let read_ms = t0.elapsed().as_secs_f64() * 1e3;
+            self.driver.view.camera = scene_camera(self.scene, frame_time(cf.sim_frame, cache_fps));
+            let f = cf.clip_frame;
+            let req = FrameRequest { frame: f, substeps: 0, image: true, state: false, more: f + 1 < self.end };
+            loaded.push((f, Loaded { particles, state, read_ms }));
+            for r in self.driver.submit(req)? {
+                self.deliver_one(r, &mut loaded)?;
+            }
+        }
+        self.drain(&mut loaded)?;
         Ok(false)
     }
 }
@@ -283,7 +406,7 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
     let scene = &job.scene;
     let setup = SimSetup::from_scene(scene, ctx.max_binding())?;
     let view = frame_view(scene, setup.spacing)?;
-    let frames = scene.output.frames;
+    let frames = job.plan.len();
     let _ = events.send(Event::Started(run_info(ctx, scene, &setup, pass_dir.clone())));
     let warning = crate::collapse::compressibility_warning(scene, setup.params.dt, setup.params.h);
     if let Some(w) = &warning {
@@ -291,15 +414,22 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
     }
     let outputs = &mut job.outputs;
     let ck_dir = checkpoint::dir_for(scene);
-    let use_ck = job.checkpoints.enabled() && outputs.has_folders();
+    let simulating = matches!(job.plan.source, FrameSource::Simulate);
+    let use_ck = simulating && job.checkpoints.enabled() && outputs.has_folders();
+    // A cache run never steps, so it needs no CPU hashing.
+    let hashing = if simulating { scene.simulation.hashing } else { Hashing::Gpu };
     let started = (|| {
-        let mut driver = FrameDriver::new(ctx, &setup, view, scene.render.width, scene.render.height, scene.simulation.hashing)?;
+        let mut driver = FrameDriver::new(ctx, &setup, view, scene.render.width, scene.render.height, hashing)?;
         let mut first = 0;
         if job.resume {
+            if !simulating {
+                return Err(TidalError::Usage("--resume continues a simulation; a --from cache run has nothing to resume".into()));
+            }
             first = resume(ctx, scene, &mut driver, outputs, events)?;
         }
-        outputs.begin(&RunStart { scene, first_frame: first, frames, adapter: &ctx.info.name })?;
-        if !job.resume {
+        let first_frame = if job.resume { first } else { job.plan.range.start };
+        outputs.begin(&RunStart { scene, first_frame, frames: scene.output.frames, adapter: &ctx.info.name })?;
+        if !job.resume && simulating {
             // A fresh run of the scene starts over: older checkpoints are not of its frames.
             checkpoint::clear(&ck_dir)?;
         }
@@ -328,8 +458,12 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
         collapse: Default::default(),
         first,
         checkpoints: use_ck.then(|| (ck_dir.clone(), Schedule::new(job.checkpoints, first))),
+        end: job.plan.range.end,
     };
-    let result = r.frames(commands, setup.substeps);
+    let result = match &job.plan.source {
+        FrameSource::Simulate => r.simulate(commands, setup.substeps, job.plan.range.clone()),
+        FrameSource::Cache { cache, frames } => r.from_cache(commands, cache.sim_fps, frames),
+    };
     let mut notes = r.driver.hashing.notes.clone();
     notes.extend(r.driver.hashing.overlap_note());
     notes.extend(r.collapse.note());

@@ -192,7 +192,7 @@ impl Running<'_, '_> {
             None => {
                 let sim_time = r.steps as f64 * self.driver.sim.params.dt as f64;
                 let mut health = r.state.as_ref().map(|s| s.health(&self.driver.sim.params));
-                self.watch_collapse(f, &r, sim_time, &mut health)?;
+                self.watch_collapse(f, r.state.as_ref(), r.steps, sim_time, &mut health)?;
                 let particles = match &r.state {
                     Some(state) if self.outputs.wants_particles(f) => Some(particle_frame(state, f, sim_time)),
                     _ => None,
@@ -249,8 +249,8 @@ impl Running<'_, '_> {
 
     /// Adds the collapse assessment of a simulated frame's state to its health; a clearly
     /// broken run reports the frame and stops with the collapse error.
-    fn watch_collapse(&mut self, f: u32, r: &FrameResult, sim_time: f64, health: &mut Option<crate::progress::Health>) -> Result<()> {
-        let (Some(h), Some(s)) = (health.as_mut(), r.state.as_ref()) else { return Ok(()) };
+    fn watch_collapse(&mut self, f: u32, state: Option<&GpuState>, steps: u64, sim_time: f64, health: &mut Option<crate::progress::Health>) -> Result<()> {
+        let (Some(h), Some(s)) = (health.as_mut(), state) else { return Ok(()) };
         let c = crate::collapse::assess(&s.pos, &s.dens, self.spacing, self.driver.sim.params.rest_density);
         let verdict = self.collapse.observe(f, &c);
         h.collapse = Some(c);
@@ -259,7 +259,7 @@ impl Running<'_, '_> {
                 frame: f,
                 frames_total: self.scene.output.frames,
                 sim_time,
-                steps: r.steps,
+                steps,
                 elapsed: self.start.elapsed(),
                 timings: Vec::new(),
                 health: health.clone(),

@@ -121,7 +121,7 @@ pub fn compressibility_warning(scene: &crate::scene::Scene, dt: f32, h: f32) -> 
     let v = v0 + (2.0 * gl * height).sqrt();
     let c = sim.speed_of_sound;
     let mach = v / c;
-    if !(mach > MACH_WARNING) || !v.is_finite() {
+    if mach.is_nan() || mach <= MACH_WARNING || !v.is_finite() {
         return None;
     }
     let cfl = v * dt / h;

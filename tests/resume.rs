@@ -268,3 +268,19 @@ fn resume_errors_are_usage_errors_that_say_why() {
     fs::write(&ck, &forged[..forged.len() - 100]).unwrap();
     assert_usage_error(&run(render_n(out.path(), 10, &["--resume"])), &["no usable checkpoint", "truncated body"]);
 }
+
+#[test]
+fn the_checkpoint_policy_counts_frames_and_wall_time() {
+    use tidal::checkpoint::{Policy, MAX_INTERVAL};
+    let p = Policy::parse("50").unwrap();
+    assert_eq!(p, Policy::default());
+    assert!(!p.due(0, MAX_INTERVAL * 2), "nothing new since the last one");
+    assert!(!p.due(49, Duration::from_secs(1)));
+    assert!(p.due(50, Duration::from_secs(1)), "every 50 frames");
+    assert!(p.due(3, MAX_INTERVAL), "or after 10 minutes, whatever the frame count");
+    for off in ["0", "never", "off", " Never "] {
+        let q = Policy::parse(off).unwrap();
+        assert!(!q.enabled() && !q.due(1000, MAX_INTERVAL * 10), "{off}");
+    }
+    assert!(Policy::parse("-1").unwrap_err().contains("not a frame count"));
+}

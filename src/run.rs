@@ -299,8 +299,9 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
             first = resume(ctx, scene, &mut driver, outputs, events)?;
         }
         outputs.begin(&RunStart { scene, first_frame: first, frames, adapter: &ctx.info.name })?;
-        if !job.resume {
+        if !job.resume && outputs.has_folders() {
             // A fresh run of the scene starts over: older checkpoints are not of its frames.
+            // (Only under the run folder's lock, which a video-only run does not take.)
             checkpoint::clear(&ck_dir)?;
         }
         Ok((driver, first))

@@ -429,8 +429,9 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
         }
         let first_frame = if job.resume { first } else { job.plan.range.start };
         outputs.begin(&RunStart { scene, first_frame, frames: scene.output.frames, adapter: &ctx.info.name })?;
-        if !job.resume && simulating {
+        if !job.resume && simulating && outputs.has_folders() {
             // A fresh run of the scene starts over: older checkpoints are not of its frames.
+            // (Only under the run folder's lock, which a video-only run does not take.)
             checkpoint::clear(&ck_dir)?;
         }
         Ok((driver, first))

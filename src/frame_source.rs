@@ -70,7 +70,7 @@ pub enum FrameSource {
     /// Simulated from the initial particles.
     Simulate,
     /// Loaded from an exported particle cache: the frames of the range, in order.
-    Cache { cache: ParticleCacheDir, frames: Vec<CachedFrame> },
+    Cache { cache: Box<ParticleCacheDir>, frames: Vec<CachedFrame> },
 }
 
 /// What a run renders: its source and the clip frames it writes.
@@ -95,7 +95,7 @@ impl FramePlan {
         let total = cache.clip_total();
         let range = FrameRange::resolve(range, total, &format!("the cache {} holds a clip of {total} frames", dir.display()))?;
         let frames = cache.frames_in(range.clone())?;
-        Ok(FramePlan { source: FrameSource::Cache { cache, frames }, range })
+        Ok(FramePlan { source: FrameSource::Cache { cache: Box::new(cache), frames }, range })
     }
 }
 
@@ -135,7 +135,7 @@ impl ReadAhead {
     }
 
     /// The next frame's particles.
-    pub fn next(&mut self) -> Result<ParticleFrame> {
+    pub fn next_frame(&mut self) -> Result<ParticleFrame> {
         match self.rx.as_ref().map(|rx| rx.recv()) {
             Some(Ok(r)) => r,
             _ => Err(TidalError::Other("internal: the cache reader ended before the last frame".into())),

@@ -284,7 +284,7 @@ impl Running<'_, '_> {
     }
 
     /// Loads, renders and writes every frame of a particle cache, until the end or a `Stop`.
-    fn from_cache(&mut self, commands: &Receiver<Command>, cache_fps: f32, frames: &[crate::output::cache::CachedFrame]) -> Result<bool> {
+    fn render_cache(&mut self, commands: &Receiver<Command>, cache_fps: f32, frames: &[crate::output::cache::CachedFrame]) -> Result<bool> {
         let ctx = self.ctx;
         let mut paused = false;
         let mut loaded: Vec<(u32, Loaded)> = Vec::new();
@@ -295,7 +295,7 @@ impl Running<'_, '_> {
                 return Ok(true);
             }
             let t0 = Instant::now();
-            let particles = reader.next()?;
+            let particles = reader.next_frame()?;
             if particles.pos.len() != n {
                 return Err(TidalError::Other(format!(
                     "{}: {} particles, but the scene has {n}",
@@ -381,7 +381,7 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
     };
     let result = match &job.plan.source {
         FrameSource::Simulate => r.simulate(commands, setup.substeps, job.plan.range.clone()),
-        FrameSource::Cache { cache, frames } => r.from_cache(commands, cache.sim_fps, frames),
+        FrameSource::Cache { cache, frames } => r.render_cache(commands, cache.sim_fps, frames),
     };
     let mut notes = r.driver.hashing.notes.clone();
     notes.extend(r.driver.hashing.overlap_note());

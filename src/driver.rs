@@ -6,6 +6,13 @@
 //! frame k is still on its way back; `finish` collects the last one. Frames that run the CPU
 //! hashing, or that `auto` times to choose a mode, are collected at once: they are synchronous
 //! by design (the next step needs the CPU's cell ids) and their times must not overlap.
+//!
+//! A frame's substeps are recorded in chunks of at most `timestep::MAX_CHUNK`: with the fixed
+//! step the count is known; with the adaptive step the GPU decides (`sim::timestep`) and the
+//! driver reads the controller's state back after each chunk to learn whether the frame is
+//! done, sizing the next chunk from what is left (the first from the previous frame's count).
+//! A chunk is recorded only once the one before the previous has finished, so memory does not
+//! grow with substeps per frame.
 
 use std::time::Instant;
 
@@ -14,17 +21,19 @@ use crate::gpu::readback::{ReadbackBelt, Ticket};
 use crate::gpu::timer::{clock_for, GpuTimer, Recorder, TimerReadback};
 use crate::gpu::GpuContext;
 use crate::output::Image;
-use crate::progress::{Clock, Timings};
+use crate::progress::{Clock, StepStats, SubstepProgress, Timings};
 use crate::render::{FrameRenderer, FrameView};
 use crate::scene::Hashing as HashingCfg;
 use crate::sim::hybrid::{HybridHasher, HybridTiming};
-use crate::sim::{GpuState, SimSetup, Simulation, StateReadback};
+use crate::gpu::types::StepState;
+use crate::sim::{timestep, GpuState, SimSetup, Simulation, StateReadback};
 
 /// What one frame does.
 #[derive(Clone, Copy, Debug)]
 pub struct FrameRequest {
     pub frame: u32,
-    /// Substeps before the render (0: render the current state).
+    /// Most substeps before the render: the frame's controller ends it at 1 / fps, usually
+    /// earlier (`u32::MAX`: the whole frame; 0: render the current state).
     pub substeps: u32,
     /// Read the rendered image back.
     pub image: bool,
@@ -48,12 +57,16 @@ pub struct FrameResult {
     /// From the start of this frame's submit to its results, ms.
     pub wall_ms: f64,
     pub hybrid: Option<HybridTiming>,
+    /// The frame's time step statistics (None for a frame without substeps).
+    pub step: Option<StepStats>,
 }
 
 struct InFlight {
     frame: u32,
     image: Option<Ticket>,
     flags: Ticket,
+    step_state: Ticket,
+    advanced: bool,
     timer: Option<TimerReadback>,
     state: Option<StateReadback>,
     timings: Timings,
@@ -77,6 +90,12 @@ pub struct FrameDriver<'c> {
     /// The cell ids of the next step were computed on the CPU and uploaded.
     keys_ready: bool,
     in_flight: Option<InFlight>,
+    /// Substeps of the last frame that ran its whole plan (sizes the next frame's first chunk).
+    last_frame_substeps: u64,
+    /// Most substeps per command buffer (`timestep::MAX_CHUNK`; tests vary it).
+    pub chunk: u32,
+    /// Told the substeps done and the estimated total after each chunk of a frame.
+    pub on_substeps: Option<Box<dyn FnMut(SubstepProgress) + 'c>>,
 }
 
 impl<'c> FrameDriver<'c> {
@@ -97,6 +116,9 @@ impl<'c> FrameDriver<'c> {
             hasher,
             keys_ready: false,
             in_flight: None,
+            last_frame_substeps: 0,
+            chunk: timestep::MAX_CHUNK,
+            on_substeps: None,
         })
     }
 
@@ -118,6 +140,69 @@ impl<'c> FrameDriver<'c> {
         }
     }
 
+    /// Records and submits the substeps of frame `frame`, at most `max`, in chunks; the frame
+    /// in flight is collected into `early` once the first chunk is queued. Returns how many
+    /// substeps ran.
+    fn run_substeps(&mut self, frame: u32, max: u32, timings: &mut Timings, host: &mut Timings, early: &mut Vec<FrameResult>) -> Result<u64> {
+        let ctx = self.ctx;
+        let cfg = self.sim.step_cfg;
+        let adaptive = cfg.adaptive != 0;
+        let max = u64::from(max);
+        // The fixed plan's count is known; the adaptive one starts from the last frame's.
+        let plan = if adaptive { u64::MAX } else { u64::from(cfg.substeps) };
+        let total = plan.min(max);
+        let mut estimate = if adaptive { self.last_frame_substeps.max(u64::from(cfg.substeps)).min(max) } else { total };
+        let mut recorded = 0u64;
+        let mut prev_chunk: Option<wgpu::SubmissionIndex> = None;
+        loop {
+            let first = recorded == 0;
+            let k = timestep::chunk_size(estimate, total - recorded, self.chunk);
+            let mut rec = Self::recorder(ctx, self.clock, &mut self.timer, timings, "tidal.steps");
+            if first {
+                self.sim.encode_begin(&mut rec)?;
+            }
+            self.sim.encode_substeps(&mut rec, k, first && self.keys_ready)?;
+            host.extend(&std::mem::take(&mut rec.host));
+            let cpu = self.sim.cpu_step_state();
+            // One substep of a frame is exactly one (a frame needs at least one): no readback.
+            let read = adaptive && cpu.is_none() && max > 1;
+            let ticket = read.then(|| self.sim.copy_step_state(ctx, rec.encoder(), &mut self.belt));
+            let index = rec.submit();
+            self.belt.mapped(&index);
+            recorded += u64::from(k);
+            if first {
+                if let Some(p) = self.in_flight.take() {
+                    early.push(self.collect(p)?);
+                }
+            }
+            // At most two chunks in flight.
+            if let Some(prev) = prev_chunk.replace(index) {
+                ctx.device
+                    .poll(wgpu::PollType::Wait { submission_index: Some(prev), timeout: None })
+                    .map_err(|e| crate::error::TidalError::Device(format!("poll: {e}")))?;
+            }
+            let state: Option<StepState> = match (cpu, ticket) {
+                (Some(s), _) => Some(s),
+                (None, Some(t)) => self.belt.take_as::<StepState>(ctx, t)?.first().copied(),
+                _ => None,
+            };
+            let (done, left) = match state {
+                Some(s) => (u64::from(s.substeps), if s.done != 0 { 0 } else { timestep::remaining_estimate(&cfg, &s) }),
+                None => (recorded.min(total), total - recorded.min(total)),
+            };
+            if let Some(hook) = self.on_substeps.as_mut() {
+                hook(SubstepProgress { frame, done, total: done + left });
+            }
+            if left == 0 || recorded >= total {
+                if left == 0 {
+                    self.last_frame_substeps = done;
+                }
+                return Ok(if state.is_some() { done } else { recorded.min(total) });
+            }
+            estimate = left;
+        }
+    }
+
     /// Encodes and submits frame `req`; returns the results that are back, in frame order:
     /// usually the previous frame's.
     pub fn submit(&mut self, req: FrameRequest) -> Result<Vec<FrameResult>> {
@@ -128,27 +213,27 @@ impl<'c> FrameDriver<'c> {
         let hybrid_next = req.more && self.hasher.is_some() && self.hashing.mode_for(req.frame + 1) == Mode::Hybrid;
         let mut steps_submission = None;
         let mut host = Timings::default();
-        if req.substeps > 0 || hybrid_next {
-            let mut rec = Self::recorder(ctx, self.clock, &mut self.timer, &mut timings, "tidal.steps");
-            self.sim.encode_steps(&mut rec, req.substeps, self.keys_ready)?;
-            host = std::mem::take(&mut rec.host);
-            if let (true, Some(h)) = (hybrid_next, self.hasher.as_ref()) {
-                // Copy the positions out behind the steps, so the CPU can hash them while the
-                // GPU renders (paper Figure 5).
-                h.encode_copy(rec.encoder(), &self.sim);
-            }
-            steps_submission = Some(rec.submit());
+        let mut out = Vec::new();
+        if req.substeps > 0 {
+            let ran = self.run_substeps(req.frame, req.substeps, &mut timings, &mut host, &mut out)?;
+            self.sim.steps += ran;
+            self.keys_ready = false;
+        }
+        if let (true, Some(h)) = (hybrid_next, self.hasher.as_ref()) {
+            // Copy the positions out behind the steps, so the CPU can hash them while the
+            // GPU renders (paper Figure 5).
+            let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("tidal.hybrid.copy") });
+            h.encode_copy(&mut enc, &self.sim);
+            steps_submission = Some(ctx.queue.submit([enc.finish()]));
         }
         // The CPU backend's stages, timed on the host, come first like the GPU's would.
         host.extend(&timings);
         timings = host;
-        if req.substeps > 0 {
-            self.keys_ready = false;
-        }
         let mut rec = Self::recorder(ctx, self.clock, &mut self.timer, &mut timings, "tidal.render");
         self.renderer.encode(&mut rec, &self.sim, &self.view)?;
         let image = req.image.then(|| self.renderer.copy_frame(ctx, rec.encoder(), &mut self.belt));
         let flags = self.sim.copy_flags(ctx, rec.encoder(), &mut self.belt);
+        let step_state = self.sim.copy_step_state(ctx, rec.encoder(), &mut self.belt);
         let state = req.state.then(|| self.sim.copy_state(ctx, rec.encoder(), &mut self.belt));
         let timer = rec.finish_timer(&mut self.belt);
         let render_submit = Instant::now();
@@ -167,6 +252,8 @@ impl<'c> FrameDriver<'c> {
             frame: req.frame,
             image,
             flags,
+            step_state,
+            advanced: req.substeps > 0,
             timer,
             state,
             timings,
@@ -177,7 +264,6 @@ impl<'c> FrameDriver<'c> {
             hybrid,
         };
         let sync = hybrid.is_some() || self.hashing.probing(req.frame);
-        let mut out = Vec::new();
         if let Some(p) = self.in_flight.replace(now) {
             out.push(self.collect(p)?);
         }
@@ -198,6 +284,11 @@ impl<'c> FrameDriver<'c> {
     fn collect(&mut self, p: InFlight) -> Result<FrameResult> {
         let ctx = self.ctx;
         let flags: Vec<u32> = self.belt.take_as(ctx, p.flags)?;
+        let st: Vec<StepState> = self.belt.take_as(ctx, p.step_state)?;
+        let step = match st.first() {
+            Some(s) if p.advanced => Some(StepStats::of(s)),
+            _ => None,
+        };
         let image = match p.image {
             Some(t) => Some(self.renderer.image(self.belt.take(ctx, t)?)),
             None => None,
@@ -226,7 +317,7 @@ impl<'c> FrameDriver<'c> {
         }
         // Flags are sticky: the first frame that reports them names the steps since the last clean frame.
         self.sim.flags_error(flags.first().copied().unwrap_or(0), p.frame, p.first_step)?;
-        Ok(FrameResult { frame: p.frame, image, state, timings, first_step: p.first_step, steps: p.steps, wall_ms, hybrid: p.hybrid })
+        Ok(FrameResult { frame: p.frame, image, state, timings, first_step: p.first_step, steps: p.steps, wall_ms, hybrid: p.hybrid, step })
     }
 }
 

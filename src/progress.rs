@@ -164,6 +164,75 @@ pub struct Health {
     pub spray: u32,
 }
 
+/// The time step of one frame (`timestep` stage): what the controller chose, s, and how many
+/// substeps the frame took. `dt_min`/`dt_max`/`dt_last` are the controller's steps; the
+/// frame's last substep, shortened so the frame ends exactly at k / fps, is not among them.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepStats {
+    pub dt_min: f32,
+    pub dt_max: f32,
+    pub dt_last: f32,
+    pub substeps: u32,
+}
+
+impl StepStats {
+    /// The statistics in the controller's state at the end of a frame.
+    pub fn of(s: &crate::gpu::types::StepState) -> StepStats {
+        StepStats { dt_min: s.dt_lo, dt_max: s.dt_hi, dt_last: s.dt_last, substeps: s.substeps }
+    }
+}
+
+/// The time step over a whole run: the range of dt and of substeps per frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepSummary {
+    /// Smallest and largest controller step of the run and the last one, s.
+    pub dt_min: f32,
+    pub dt_max: f32,
+    pub dt_last: f32,
+    /// Fewest, most and mean substeps per frame, over `frames` frames that advanced.
+    pub substeps_min: u32,
+    pub substeps_max: u32,
+    pub substeps_mean: f64,
+    pub frames: u32,
+}
+
+impl StepSummary {
+    pub fn record(&mut self, s: &StepStats) {
+        if self.frames == 0 {
+            *self = StepSummary { dt_min: s.dt_min, dt_max: s.dt_max, substeps_min: s.substeps, substeps_max: s.substeps, ..*self };
+        }
+        self.dt_min = self.dt_min.min(s.dt_min);
+        self.dt_max = self.dt_max.max(s.dt_max);
+        self.dt_last = s.dt_last;
+        self.substeps_min = self.substeps_min.min(s.substeps);
+        self.substeps_max = self.substeps_max.max(s.substeps);
+        self.substeps_mean = (self.substeps_mean * f64::from(self.frames) + f64::from(s.substeps)) / f64::from(self.frames + 1);
+        self.frames += 1;
+    }
+
+    /// One line for the summary, e.g. `time step: dt 0.12..0.40 ms (last 0.31 ms), 84..270 substeps per frame (mean 160.2)`.
+    pub fn line(&self) -> String {
+        format!(
+            "time step: dt {:.4}..{:.4} ms (last {:.4} ms), {}..{} substeps per frame (mean {:.1}, {} frames)",
+            self.dt_min * 1e3,
+            self.dt_max * 1e3,
+            self.dt_last * 1e3,
+            self.substeps_min,
+            self.substeps_max,
+            self.substeps_mean,
+            self.frames
+        )
+    }
+}
+
+/// Progress within a frame: substeps done and the estimated total (exact for the fixed step).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SubstepProgress {
+    pub frame: u32,
+    pub done: u64,
+    pub total: u64,
+}
+
 /// Per-frame progress.
 #[derive(Clone, Debug, Default)]
 pub struct FrameStats {
@@ -179,6 +248,8 @@ pub struct FrameStats {
     pub timings: Vec<StageTiming>,
     /// Present when the frame's particle data was read back (not every frame).
     pub health: Option<Health>,
+    /// The frame's time step (None for a frame without substeps).
+    pub step: Option<StepStats>,
 }
 
 /// A small RGBA8 copy of a frame for previews.
@@ -200,12 +271,16 @@ pub struct Summary {
     pub timings: Vec<StageTiming>,
     /// Extra lines (e.g. video path, hashing choice).
     pub notes: Vec<String>,
+    /// The time step over the run (None when no frame advanced).
+    pub step: Option<StepSummary>,
 }
 
 #[derive(Clone, Debug)]
 pub enum Event {
     Started(RunInfo),
     Progress(FrameStats),
+    /// Within a long frame, after each chunk of substeps.
+    Substeps(SubstepProgress),
     FrameWritten { frame: u32, path: PathBuf, preview: Option<Preview> },
     Log(String),
     Finished(Summary),

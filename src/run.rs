@@ -11,7 +11,7 @@ use crate::error::{Result, TidalError};
 use crate::gpu::GpuContext;
 use crate::output::list::{self, RunEnd};
 use crate::output::{FrameData, FrameInfo, FrameName, Image, OutputOptions, Outputs, ParticleFrame, RunStart};
-use crate::progress::{Command, Event, FrameStats, Preview, RunInfo, StageStats, Summary};
+use crate::progress::{Command, Event, FrameStats, Preview, RunInfo, StageStats, StepSummary, Summary};
 use crate::render::{Camera, ColorMode, FluidPass, FluidView, FrameView};
 use crate::scene::{Pass, Scene};
 use crate::sim::SimSetup;
@@ -107,20 +107,22 @@ struct Running<'a, 'c> {
     last_health: Option<Instant>,
     notes_sent: usize,
     written: u32,
+    step: StepSummary,
 }
 
 impl Running<'_, '_> {
     /// What frame `f` asks of the driver: particle data leaves the GPU only for frames an
     /// output wants it for and, at most once a second, for the health numbers (and on the last
     /// frame).
-    fn request(&mut self, f: u32, substeps: u32) -> FrameRequest {
+    fn request(&mut self, f: u32) -> FrameRequest {
         let frames = self.scene.output.frames;
         let health = self.last_health.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0) || f + 1 == frames;
         if health {
             self.last_health = Some(Instant::now());
         }
         let state = health || self.outputs.wants_particles(f);
-        FrameRequest { frame: f, substeps: if f > 0 { substeps } else { 0 }, image: true, state, more: f + 1 < frames }
+        // Every frame after the first runs its whole plan: the controller ends it at f / fps.
+        FrameRequest { frame: f, substeps: if f > 0 { u32::MAX } else { 0 }, image: true, state, more: f + 1 < frames }
     }
 
     /// Writes a finished frame to every output and reports it.
@@ -128,8 +130,13 @@ impl Running<'_, '_> {
         let f = r.frame;
         let image = r.image.ok_or_else(|| TidalError::Other("internal: a frame came back without its image".into()))?;
         let mut timings = r.timings;
-        let sim_time = r.steps as f64 * self.driver.sim.params.dt as f64;
-        let health = r.state.as_ref().map(|s| s.health(&self.driver.sim.params));
+        // Frame f ends exactly at f / fps (the controller shortens its last substep).
+        let sim_time = f64::from(f) / f64::from(self.scene.output.fps);
+        let dt = r.step.map_or(self.driver.sim.params.dt, |s| s.dt_last);
+        let health = r.state.as_ref().map(|s| s.health(&self.driver.sim.params, dt));
+        if let Some(s) = &r.step {
+            self.step.record(s);
+        }
         let particles = match &r.state {
             Some(state) if self.outputs.wants_particles(f) => Some(particle_frame(state, f, sim_time)),
             _ => None,
@@ -155,6 +162,7 @@ impl Running<'_, '_> {
             elapsed: self.start.elapsed(),
             timings: timings.0,
             health,
+            step: r.step,
         }));
         Ok(())
     }
@@ -169,7 +177,7 @@ impl Running<'_, '_> {
 
     /// Simulates, renders and writes every frame, until the end or a `Stop`; returns whether
     /// it stopped early.
-    fn frames(&mut self, commands: &Receiver<Command>, substeps: u32) -> Result<bool> {
+    fn frames(&mut self, commands: &Receiver<Command>) -> Result<bool> {
         let mut paused = false;
         for f in 0..self.scene.output.frames {
             // Commands: stop after the frame in flight, pause between frames.
@@ -191,7 +199,7 @@ impl Running<'_, '_> {
                     None => break,
                 }
             }
-            let req = self.request(f, substeps);
+            let req = self.request(f);
             for r in self.driver.submit(req)? {
                 self.deliver(r)?;
             }
@@ -252,8 +260,17 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
         last_health: None,
         notes_sent: 0,
         written: 0,
+        step: StepSummary::default(),
     };
-    let result = r.frames(commands, setup.substeps);
+    // Progress within long frames (more than one chunk of substeps).
+    let substep_events = events.clone();
+    r.driver.on_substeps = Some(Box::new(move |p| {
+        if p.total > u64::from(crate::sim::timestep::MAX_CHUNK) {
+            let _ = substep_events.send(Event::Substeps(p));
+        }
+    }));
+    let result = r.frames(commands);
+    let step = (r.step.frames > 0).then_some(r.step);
     let mut notes = r.driver.hashing.notes.clone();
     notes.extend(r.driver.hashing.overlap_note());
     let (written, stats) = (r.written, std::mem::take(&mut r.stats));
@@ -276,6 +293,7 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
         stopped_early: stopped,
         timings: stats.means(),
         notes,
+        step,
     })
 }
 

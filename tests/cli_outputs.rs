@@ -142,7 +142,7 @@ fn exported_ply_matches_the_gpu_state() {
     let mut sim = tidal::sim::Simulation::new(&ctx, &setup).unwrap();
     for frame in 0..2u32 {
         if frame > 0 {
-            sim.advance(&ctx, setup.substeps).unwrap();
+            sim.advance_frame(&ctx).unwrap();
         }
         let st = sim.read_state(&ctx).unwrap();
         let (pos, ids) = read_ply_positions(&dir.join(format!("frame_{frame:05}.ply")));

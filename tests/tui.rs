@@ -66,6 +66,7 @@ fn stats(frame: u32, elapsed_ms: u64) -> FrameStats {
             surface: 1200,
             spray: 7,
         }),
+        step: None,
     }
 }
 
@@ -428,6 +429,7 @@ fn plain_printer_rate_limits_and_writes_no_escape() {
         stopped_early: true,
         timings: vec![t("cells", 1.0, true), t("png", 3.0, false)],
         notes: vec!["video: out/cube_drop/normals.mp4".into()],
+        step: None,
     };
     p.on_event(&Event::Finished(summary), t0 + Duration::from_secs(16))
         .unwrap();

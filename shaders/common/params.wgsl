@@ -29,10 +29,29 @@ struct Params {
 
 @group(0) @binding(0) var<uniform> params: Params;
 
-// The time step of the current substep (s). Every stage reads dt through this function, so the
-// adaptive step can move it from the uniform into GPU-written state in one place.
+// The substep controller's state (StepState in src/gpu/types.rs), written by sim/timestep.
+// Bound at a binding number no stage uses for anything else.
+struct StepState {
+    dt: f32,
+    t_frame: f32,
+    substeps: u32,
+    done: u32,
+    dt_lo: f32,
+    dt_hi: f32,
+    dt_last: f32,
+    v_max: f32,
+    a_max: f32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+@group(0) @binding(40) var<storage, read> step_state: StepState;
+
+// The time step of the current substep (s), chosen on the GPU by sim/timestep. Every stage
+// reads dt through this function.
 fn time_step() -> f32 {
-    return params.dt;
+    return step_state.dt;
 }
 
 // Whether x is neither infinite nor NaN (stages flag what they cannot store: FLAG_* in the prelude).

@@ -12,10 +12,11 @@ pub mod kernel;
 pub mod normals;
 pub mod ranges;
 pub mod sort;
+pub mod timestep;
 
 use rayon::prelude::*;
 
-use crate::gpu::types::{SimParams, WALL_TABLE_LEN};
+use crate::gpu::types::{SimParams, StepCfg, StepState, WALL_TABLE_LEN};
 
 /// Flag bit: a non-finite density or pressure.
 pub const FLAG_DENSITY: u32 = 1;
@@ -109,6 +110,11 @@ pub struct CpuSim {
     pub normal: Vec<[f32; 4]>,
     /// OR of the stages' non-finite flags (`FLAG_*`) since construction.
     pub flags: u32,
+    /// The substep controller's plan and state (`timestep`); `step.dt` is the next substep's dt.
+    pub step_cfg: StepCfg,
+    pub step: StepState,
+    /// Largest |a|^2 of the last substep's forces, (m/s^2)^2 (the GPU reads it from `accel`).
+    pub accel_max2: f32,
 }
 
 /// Outputs of stages 1-5 for the current state.
@@ -135,12 +141,39 @@ impl CpuSim {
             dens: vec![[0.0; 2]; n],
             normal: vec![[0.0; 4]; n],
             flags: 0,
+            step_cfg: crate::sim::timestep::fixed_cfg(&params, 1),
+            step: crate::sim::timestep::initial_state(&params),
+            accel_max2: 0.0,
         }
     }
 
-    /// The time step of the next substep (s); stages take it as an argument.
+    /// The time step of the next substep (s), chosen by the controller (`timestep`); stages
+    /// take it as an argument.
     pub fn dt(&self) -> f32 {
-        self.params.dt
+        self.step.dt
+    }
+
+    /// Opens a frame: the controller's `begin`.
+    pub fn begin_frame(&mut self) {
+        timestep::begin(&mut self.step);
+    }
+
+    /// Whether the frame opened by `begin_frame` has reached its end time.
+    pub fn frame_done(&self) -> bool {
+        self.step.done != 0
+    }
+
+    /// One substep of the frame: the controller picks dt (timed as `timestep`), then `step`.
+    /// Returns false, doing nothing, once the frame is done.
+    pub fn substep_timed(&mut self, t: &mut dyn FnMut(&'static str, f64)) -> bool {
+        let t0 = std::time::Instant::now();
+        let v2 = timestep::max_norm2(&self.vel);
+        let ran = timestep::decide(&self.step_cfg, &mut self.step, v2, self.accel_max2);
+        t("timestep", t0.elapsed().as_secs_f64() * 1e3);
+        if ran {
+            self.step_timed(t);
+        }
+        ran
     }
 
     fn run_to_normals(&self) -> Analysed {
@@ -161,7 +194,9 @@ impl CpuSim {
 
     /// `step`, reporting each stage's wall time (stage name, ms) to `t`.
     pub fn step_timed(&mut self, t: &mut dyn FnMut(&'static str, f64)) {
-        let p = &self.params;
+        // The stages read dt from their parameters: this substep's, from the controller.
+        let params = SimParams { dt: self.dt(), ..self.params };
+        let p = &params;
         let mut clock = std::time::Instant::now();
         let mut lap = |name: &'static str| {
             let now = std::time::Instant::now();
@@ -183,6 +218,7 @@ impl CpuSim {
         let (accel, f3) =
             forces::forces_checked(p, &self.table, &s.pos_s, &s.vel_s, &a.dens, &a.normal, &a.ranges);
         lap("forces");
+        self.accel_max2 = timestep::max_norm2(&accel);
         let (next, f4) = integrate::integrate_checked(p, &s.pos_s, &s.vel_s, &accel, &s.id_s);
         lap("integrate");
         self.pos = next.pos;

@@ -234,6 +234,12 @@ impl Kernel {
         pass.dispatch_workgroups(x, y, 1);
     }
 
+    /// The workgroup counts `dispatch` uses for `n` threads, as indirect arguments (x, y, 1).
+    pub fn args(&self, n: u32) -> [u32; 3] {
+        let (x, y) = super::dispatch_size(n, self.workgroup[0], self.max_dim);
+        [x, y, 1]
+    }
+
     /// Records a dispatch whose workgroup counts a GPU stage wrote into `args` at `offset`
     /// (three u32: x, y, z; `dispatch_size`'s 2D shape for 1D work, or 0 to skip). Loops that
     /// the GPU ends itself (solver iterations, substeps up to the frame's end) use it, so the

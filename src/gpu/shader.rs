@@ -39,6 +39,7 @@ pub const FILES: &[ShaderFile] = shader_files![
     "sim/normals",
     "sim/forces",
     "sim/integrate",
+    "sim/timestep",
     "render/spheres",
     "render/background",
     "render/depth",

@@ -94,6 +94,64 @@ gpu_struct! {
 const _: () = assert!(std::mem::size_of::<SimParams>() == 144);
 
 gpu_struct! {
+    /// The substep controller's state, written on the GPU by sim/timestep and read by every
+    /// stage through `time_step()` (docs/physics.md, "Time step").
+    pub struct StepState: "StepState" in "common/params" {
+        /// Time step of the current substep, s.
+        pub dt: f32,
+        /// Simulated time within the frame after the current substep, s (0 at the frame's start).
+        pub t_frame: f32,
+        /// Substeps taken in this frame.
+        pub substeps: u32,
+        /// 1 once the frame's end time is reached: the frame's remaining substeps are skipped.
+        pub done: u32,
+        /// Smallest, largest and last step the controller chose this frame, s (before the last
+        /// substep is shortened to end the frame).
+        pub dt_lo: f32,
+        pub dt_hi: f32,
+        pub dt_last: f32,
+        /// Largest particle speed at the start of the last substep, m/s.
+        pub v_max: f32,
+        /// Largest acceleration of the previous substep, or |gravity| if larger, m/s^2.
+        pub a_max: f32,
+        pub _pad0: u32,
+        pub _pad1: u32,
+        pub _pad2: u32,
+    }
+}
+const _: () = assert!(std::mem::size_of::<StepState>() == 48);
+
+gpu_struct! {
+    /// What the substep controller (sim/timestep) needs: the frame's length and the bounds.
+    pub struct StepCfg: "StepCfg" in "sim/timestep" {
+        /// 1: dt from the particles' speeds and accelerations; 0: `substeps` steps of `dt_fixed`.
+        pub adaptive: u32,
+        /// Fixed plan: substeps per frame.
+        pub substeps: u32,
+        /// Fixed plan: the step, s (1 / fps / substeps).
+        pub dt_fixed: f32,
+        /// 1 / fps, s.
+        pub frame_len: f32,
+        /// Courant number of dt = cfl spacing / v_max.
+        pub cfl: f32,
+        /// Lower and upper bounds of the adaptive step, s; `dt_cap` also holds the state-free
+        /// bounds (sound speed for WCSPH, viscosity).
+        pub dt_min: f32,
+        pub dt_cap: f32,
+        /// Lattice spacing (the CFL length), m.
+        pub spacing: f32,
+        /// Smoothing radius (the force condition's length), m.
+        pub h: f32,
+        /// |gravity|, m/s^2 (the force condition's floor).
+        pub gravity: f32,
+        /// u32 words of indirect dispatch arguments the controller writes.
+        pub num_args: u32,
+        pub _pad0: u32,
+    }
+}
+const _: () = assert!(std::mem::size_of::<StepCfg>() == 48);
+
+gpu_struct! {
     /// One level of the sort's prefix sum: its element count.
     pub struct ScanLevel: "ScanLevel" in "sim/scan" {
         pub n: u32,
@@ -202,6 +260,8 @@ pub fn all_structs() -> Vec<StructLayout> {
     vec![
         layout_of::<SimParams>("SimParams"),
         layout_of::<ScanLevel>("ScanLevel"),
+        layout_of::<StepState>("StepState"),
+        layout_of::<StepCfg>("StepCfg"),
         layout_of::<CameraUniform>("CameraUniform"),
         layout_of::<SphereUniform>("SphereUniform"),
         layout_of::<FluidUniform>("FluidUniform"),

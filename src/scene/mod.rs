@@ -48,7 +48,7 @@ pub const MAX_PARTICLES: u64 = 200_000_000;
 /// Largest grid cell count (cell ids are 32-bit on the GPU; device limits are checked elsewhere).
 pub const MAX_CELLS: u64 = u32::MAX as u64;
 /// Largest number of substeps one frame may need.
-pub const MAX_SUBSTEPS: u64 = 100_000;
+pub const MAX_SUBSTEPS: u64 = 1_000_000;
 
 /// A complete, validated scene.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

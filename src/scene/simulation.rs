@@ -34,6 +34,13 @@ pub struct SimulationCfg {
     /// Upper bound on the substep, s.
     #[default = 0.002]
     pub dt_max: f32,
+    /// Adaptive time step: dt = cfl spacing / v_max (and the force condition) chosen on the GPU
+    /// every substep, within [dt_min, the fixed step's bound]; false: the fixed step.
+    #[default = true]
+    pub adaptive: bool,
+    /// Lower bound on the adaptive substep, s (the worst case a frame is validated against).
+    #[default = 1.0e-5]
+    pub dt_min: f32,
     /// Fraction of the normal velocity kept on a wall bounce.
     pub restitution: f32,
     /// Monaghan's artificial viscosity alpha (dimensionless; 0 = off): numerical damping of
@@ -84,6 +91,7 @@ impl SimulationCfg {
         c.positive("speed_of_sound", self.speed_of_sound)?;
         c.range("cfl", self.cfl, 0.0, 1.0, true)?;
         c.range("dt_max", self.dt_max, 0.0, 1.0, true)?;
+        c.range("dt_min", self.dt_min, 0.0, 1.0, true)?;
         c.range("restitution", self.restitution, 0.0, 1.0, false)?;
         c.range("artificial_viscosity", self.artificial_viscosity, 0.0, 1.0, false)?;
         if !(1..=2).contains(&self.cells_per_h) {
@@ -248,90 +256,87 @@ fn validate_grid(scene: &Scene) -> Checked {
     ))
 }
 
-/// A key that enters the time step, the scene's value and the default's.
-struct StepKey {
-    field: &'static str,
-    value: f32,
-    default: f32,
-    advice: &'static str,
+/// The keys that set the smallest substep, with the advice for each.
+const STEP_KEYS: [(&str, &str); 6] = [
+    ("simulation.cfl", "raise simulation.cfl"),
+    ("simulation.dt_max", "raise simulation.dt_max"),
+    ("simulation.dt_min", "raise simulation.dt_min"),
+    ("simulation.speed_of_sound", "lower simulation.speed_of_sound or raise output.fps"),
+    ("material.viscosity", "lower material.viscosity"),
+    ("output.fps", "raise output.fps (shorter frames need fewer substeps)"),
+];
+
+fn step_key<'s>(s: &'s mut Scene, field: &str) -> &'s mut f32 {
+    match field {
+        "simulation.cfl" => &mut s.simulation.cfl,
+        "simulation.dt_max" => &mut s.simulation.dt_max,
+        "simulation.dt_min" => &mut s.simulation.dt_min,
+        "simulation.speed_of_sound" => &mut s.simulation.speed_of_sound,
+        "material.viscosity" => &mut s.material.viscosity,
+        _ => &mut s.output.fps,
+    }
 }
 
-/// Substeps per frame against `MAX_SUBSTEPS`, and gravity against the force condition. Runs
-/// after every section is valid on its own (the step reads material and output keys).
+/// The smallest substep a frame can take (s) and the substeps per frame it means: the fixed
+/// step, or with the adaptive step its floor min(dt_min, cap) (`sim::setup::step_plan`).
+pub fn worst_step(scene: &Scene) -> (f32, u32) {
+    let sim = &scene.simulation;
+    if !sim.adaptive {
+        return scene.time_step();
+    }
+    let cap = crate::sim::setup::dt_cap(scene.smoothing_radius(), sim.speed_of_sound, sim.cfl, scene.material.viscosity, sim.dt_max);
+    let dt = sim.dt_min.min(cap);
+    (dt, crate::sim::setup::substeps_for(dt, scene.output.fps))
+}
+
+/// Substeps per frame at the smallest step against `MAX_SUBSTEPS` (naming the changed key
+/// whose default would cut them most), and gravity against the force condition. Runs after
+/// every section is valid on its own (the step reads material and output keys).
 pub(crate) fn validate_time_step(scene: &Scene) -> Checked {
-    let (dt, substeps) = scene.time_step();
+    let (dt, substeps) = worst_step(scene);
     let sim = &scene.simulation;
     let h = scene.smoothing_radius();
     if u64::from(substeps) > MAX_SUBSTEPS {
-        let d = SimulationCfg::default();
-        let keys = [
-            StepKey { field: "simulation.cfl", value: sim.cfl, default: d.cfl, advice: "raise simulation.cfl" },
-            StepKey { field: "simulation.dt_max", value: sim.dt_max, default: d.dt_max, advice: "raise simulation.dt_max" },
-            StepKey {
-                field: "simulation.speed_of_sound",
-                value: sim.speed_of_sound,
-                default: d.speed_of_sound,
-                advice: "lower simulation.speed_of_sound or raise output.fps",
-            },
-            StepKey {
-                field: "material.viscosity",
-                value: scene.material.viscosity,
-                default: super::Material::default().viscosity,
-                advice: "lower material.viscosity",
-            },
-            StepKey {
-                field: "output.fps",
-                value: scene.output.fps,
-                default: super::OutputCfg::default().fps,
-                advice: "raise output.fps (shorter frames need fewer substeps)",
-            },
-        ];
-        // The key whose default value would shorten the frame's work the most.
-        let with = |k: &StepKey| {
-            let mut s = scene.clone();
-            match k.field {
-                "simulation.cfl" => s.simulation.cfl = k.default,
-                "simulation.dt_max" => s.simulation.dt_max = k.default,
-                "simulation.speed_of_sound" => s.simulation.speed_of_sound = k.default,
-                "material.viscosity" => s.material.viscosity = k.default,
-                _ => s.output.fps = k.default,
-            }
-            s.time_step().1
-        };
-        let changed: Vec<(u32, &StepKey)> = keys.iter().filter(|k| k.value != k.default).map(|k| (with(k), k)).collect();
-        let culprit = changed.iter().filter(|(n, _)| *n < substeps).min_by_key(|(n, _)| *n);
+        let mut defaults = scene.clone();
+        defaults.simulation = SimulationCfg { adaptive: sim.adaptive, ..SimulationCfg::default() };
+        defaults.material = super::Material::default();
+        defaults.output = super::OutputCfg::default();
+        let keys = STEP_KEYS.iter().filter(|(f, _)| sim.adaptive || *f != "simulation.dt_min");
+        // (substeps with the key at its default, key, value, default, advice) of every changed key.
+        let changed: Vec<(u32, &str, f32, f32, &str)> = keys
+            .filter_map(|&(f, advice)| {
+                let (v, d) = (*step_key(&mut scene.clone(), f), *step_key(&mut defaults, f));
+                let mut s = scene.clone();
+                *step_key(&mut s, f) = d;
+                (v != d).then(|| (worst_step(&s).1, f, v, d, advice))
+            })
+            .collect();
+        let culprit = changed.iter().filter(|c| c.0 < substeps).min_by_key(|c| c.0);
         let saturated = substeps == u32::MAX;
         let count = if saturated { format!("more than {}", fmt_count(u64::from(u32::MAX) - 1)) } else { fmt_count(u64::from(substeps)) };
-        let dt_text = if saturated { format!("dt < {} s", fmt_approx(f64::from(dt))) } else { format!("dt = {} s", fmt_approx(f64::from(dt))) };
+        let rel = if saturated { "<" } else { "=" };
+        let from = if sim.adaptive { "min(dt_min, dt_max, cfl h / c, 0.125 h^2 / viscosity), the adaptive step's floor," } else { "min(dt_max, cfl h / c, 0.125 h^2 / viscosity)" };
         let why = format!(
-            "a frame of 1/{} s needs {count} substeps ({dt_text} from min(dt_max, cfl h / c, 0.125 h^2 / viscosity) with \
-             h = {} m); at most {} substeps per frame are allowed",
+            "a frame of 1/{} s can need {count} substeps (dt {rel} {} s from {from} with h = {} m); at most {} substeps per frame are allowed",
             fmt_f32(scene.output.fps),
+            fmt_approx(f64::from(dt)),
             fmt_approx(f64::from(h)),
             fmt_count(MAX_SUBSTEPS)
         );
-        return Err(match culprit {
-            Some((n, k)) => {
-                let why = why.replacen(" needs ", " then needs ", 1);
-                let others: Vec<String> = changed
-                    .iter()
-                    .filter(|(m, o)| o.field != k.field && *m < substeps)
-                    .map(|(m, o)| format!("{} = {} (its default {} gives {})", o.field, fmt_f32(o.value), fmt_f32(o.default), fmt_count(u64::from(*m))))
-                    .collect();
-                let also = if others.is_empty() { String::new() } else { format!("; also shortening the step: {}", others.join(", ")) };
-                invalid(
-                    k.field,
-                    format!(
-                        "{}: {why}; {} (the default {} gives {}){also}",
-                        fmt_f32(k.value),
-                        k.advice,
-                        fmt_f32(k.default),
-                        fmt_count(u64::from(*n))
-                    ),
-                )
-            }
-            None => invalid(scene.resolution_key(), format!("at this resolution {why}; use fewer particles or a larger spacing")),
-        });
+        let Some(&(n, field, value, default, advice)) = culprit else {
+            return Err(invalid(scene.resolution_key(), format!("at this resolution {why}; use fewer particles or a larger spacing")));
+        };
+        let others: Vec<String> = changed
+            .iter()
+            .filter(|o| o.1 != field && o.0 < substeps)
+            .map(|o| format!("{} = {} (its default {} gives {})", o.1, fmt_f32(o.2), fmt_f32(o.3), fmt_count(u64::from(o.0))))
+            .collect();
+        let also = if others.is_empty() { String::new() } else { format!("; also shortening the step: {}", others.join(", ")) };
+        let why = why.replacen(" can need ", " then can need ", 1);
+        return Err(invalid(
+            field,
+            format!("{}: {why}; {advice} (the default {} gives {}){also}", fmt_f32(value), fmt_f32(default), fmt_count(u64::from(n))),
+        ));
     }
     let g = f64::from(super::check::norm(sim.gravity.map(f64::from)) as f32);
     let limit = force_limit(h, dt);

@@ -3,7 +3,7 @@
 //! (`Resources`): the bindings are declared once, in the shaders.
 
 use crate::gpu::kernel::Resources;
-use crate::gpu::types::{ScanLevel, SimParams, WALL_TABLE_LEN};
+use crate::gpu::types::{ScanLevel, SimParams, StepCfg, StepState, WALL_TABLE_LEN};
 use crate::gpu::{storage_buffer, uniform_buffer, GpuContext};
 
 /// One level of the multi-level prefix sum: `n` elements scanned in blocks of the scan
@@ -67,6 +67,14 @@ named_buffers! {
         accel,
         /// Non-finite flags (docs/physics.md).
         flags,
+        /// The substep controller (sim/timestep): its plan (uniform), state (`StepState`, read
+        /// by every stage's `time_step()`), max-reduction words, and the indirect dispatch
+        /// arguments of the substep's stages (live, and their running values).
+        step_cfg,
+        step_state,
+        step_reduce,
+        step_args,
+        step_args_on,
     }
     extra {
         pub scan_levels: Vec<ScanBuffers>,
@@ -74,7 +82,7 @@ named_buffers! {
 }
 
 impl Buffers {
-    pub fn new(ctx: &GpuContext, params: &SimParams, table: &[[f32; 4]; WALL_TABLE_LEN], scan_wg: u32) -> Buffers {
+    pub fn new(ctx: &GpuContext, params: &SimParams, table: &[[f32; 4]; WALL_TABLE_LEN], step: &StepCfg, scan_wg: u32) -> Buffers {
         let n = params.num_particles as u64;
         let cells = params.grid_dims[3] as u64;
         let table_buf = storage_buffer(ctx, "tidal.wall_table", (WALL_TABLE_LEN * 16) as u64);
@@ -116,7 +124,26 @@ impl Buffers {
             normal: storage_buffer(ctx, "tidal.normal", n * 16),
             accel: storage_buffer(ctx, "tidal.accel", n * 16),
             flags: storage_buffer(ctx, "tidal.flags", 16),
+            step_cfg: uniform_buffer(ctx, "tidal.step_cfg", bytemuck::bytes_of(step)),
+            step_state: {
+                let b = storage_buffer(ctx, "tidal.step_state", std::mem::size_of::<StepState>() as u64);
+                ctx.queue.write_buffer(&b, 0, bytemuck::bytes_of(&crate::sim::timestep::initial_state(params)));
+                b
+            },
+            step_reduce: storage_buffer(ctx, "tidal.step_reduce", 16),
+            step_args: indirect_buffer(ctx, "tidal.step_args", crate::sim::timestep::args_words(scan_levels.len()) as u64 * 4),
+            step_args_on: storage_buffer(ctx, "tidal.step_args_on", crate::sim::timestep::args_words(scan_levels.len()) as u64 * 4),
             scan_levels,
         }
     }
+}
+
+/// A storage buffer that also holds indirect dispatch arguments.
+fn indirect_buffer(ctx: &GpuContext, label: &str, size: u64) -> wgpu::Buffer {
+    ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: size.max(16),
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::INDIRECT | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
 }

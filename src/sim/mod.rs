@@ -1,6 +1,8 @@
-//! The SPH simulation on the GPU. `Simulation::step` records one time step in the paper's
-//! order (Figure 1): cells, sort, ranges, density, normals, forces, integrate. The particle
-//! buffers stay on the GPU; the renderer binds them directly.
+//! The SPH simulation on the GPU. A substep is the controller (`timestep`, which picks dt on
+//! the GPU) and then the paper's stages (Figure 1): cells, sort, ranges, density, normals,
+//! forces, integrate, all dispatched with the controller's indirect arguments so the substeps
+//! recorded past the frame's end cost nothing. The particle buffers stay on the GPU; the
+//! renderer binds them directly.
 
 pub mod buffers;
 pub mod cells;
@@ -12,10 +14,11 @@ pub mod normals;
 pub mod ranges;
 pub mod setup;
 pub mod sort;
+pub mod timestep;
 
 use crate::error::{Result, TidalError};
 use crate::gpu::timer::Recorder;
-use crate::gpu::types::{SimParams, WALL_TABLE_LEN};
+use crate::gpu::types::{SimParams, StepCfg, StepState, WALL_TABLE_LEN};
 use crate::gpu::readback::{self, ReadbackBelt, Ticket};
 use crate::gpu::{shader, GpuContext, Kernel, Module};
 use crate::cpu::CpuSim;
@@ -35,14 +38,17 @@ pub enum Stage {
     Normals,
     Forces,
     Integrate,
+    // The substep controller (adaptive time step), first in every substep.
+    Timestep,
 }
 
 impl Stage {
-    pub const ALL: [Stage; 7] =
-        [Stage::Cells, Stage::Sort, Stage::Ranges, Stage::Density, Stage::Normals, Stage::Forces, Stage::Integrate];
+    pub const ALL: [Stage; 8] =
+        [Stage::Timestep, Stage::Cells, Stage::Sort, Stage::Ranges, Stage::Density, Stage::Normals, Stage::Forces, Stage::Integrate];
 
     pub fn name(self) -> &'static str {
         match self {
+            Stage::Timestep => "timestep",
             Stage::Cells => "cells",
             Stage::Sort => "sort",
             Stage::Ranges => "ranges",
@@ -69,6 +75,7 @@ fn upload_twin(ctx: &GpuContext, b: &Buffers, twin: &CpuSim) {
     ctx.queue.write_buffer(&b.dens, 0, bytemuck::cast_slice(&twin.dens));
     ctx.queue.write_buffer(&b.normal, 0, bytemuck::cast_slice(&twin.normal));
     ctx.queue.write_buffer(&b.flags, 0, bytemuck::bytes_of(&twin.flags));
+    ctx.queue.write_buffer(&b.step_state, 0, bytemuck::bytes_of(&twin.step));
 }
 
 /// Particle data read back from the GPU, in the buffers' current order.
@@ -91,6 +98,7 @@ struct GpuStages {
     normals: Kernel,
     forces: Kernel,
     integrate: Kernel,
+    timestep: timestep::Timestep,
 }
 
 /// Where the steps run: the GPU stages, or their CPU twins (whose state is uploaded into the
@@ -102,9 +110,11 @@ enum Engine {
 
 pub struct Simulation {
     pub params: SimParams,
+    /// The substep plan (fixed or adaptive) the controller follows.
+    pub step_cfg: StepCfg,
     pub table: [[f32; 4]; WALL_TABLE_LEN],
     pub buffers: Buffers,
-    /// Substeps taken so far.
+    /// Substeps taken so far (counted by the frame driver from the controller's state).
     pub steps: u64,
     engine: Engine,
 }
@@ -121,7 +131,13 @@ impl Simulation {
                 setup.vel.len()
             )));
         }
-        let buffers = Buffers::new(ctx, &setup.params, &setup.table, shader::SCAN_WORKGROUP_SIZE);
+        let mut step_cfg = setup.step;
+        let levels = scan_level_count(setup.params.grid_dims[3], shader::SCAN_WORKGROUP_SIZE);
+        step_cfg.num_args = timestep::args_words(levels) as u32;
+        let buffers = Buffers::new(ctx, &setup.params, &setup.table, &step_cfg, shader::SCAN_WORKGROUP_SIZE);
+        if buffers.scan_levels.len() != levels {
+            return Err(TidalError::Other(format!("internal: {} scan levels, {levels} expected", buffers.scan_levels.len())));
+        }
         let ids: Vec<u32> = (0..n as u32).collect();
         ctx.queue.write_buffer(&buffers.pos, 0, bytemuck::cast_slice(&setup.pos));
         ctx.queue.write_buffer(&buffers.vel, 0, bytemuck::cast_slice(&setup.vel));
@@ -135,19 +151,25 @@ impl Simulation {
         let engine = if cpu {
             let mut twin = CpuSim::new(setup.params, setup.pos.clone(), setup.vel.clone());
             twin.table = setup.table;
+            twin.step_cfg = step_cfg;
             Engine::Cpu(Box::new(twin))
         } else {
+            let sort = sort::Sort::new(ctx, b)?;
+            let ranges = ranges::build(ctx, b)?;
+            let (particles, levels) = sort.args(n as u32);
+            let timestep = timestep::Timestep::new(ctx, b, n as u32, particles, ranges.args(setup.params.grid_dims[3]), &levels)?;
             Engine::Gpu(Box::new(GpuStages {
                 cells: cells::build(ctx, b)?,
-                sort: sort::Sort::new(ctx, b)?,
-                ranges: ranges::build(ctx, b)?,
+                sort,
+                ranges,
                 density: density::build(ctx, b)?,
                 normals: normals::build(ctx, b)?,
                 forces: forces::build(ctx, b)?,
                 integrate: integrate::build(ctx, b)?,
+                timestep,
             }))
         };
-        let mut sim = Simulation { params: setup.params, table: setup.table, steps: 0, buffers, engine };
+        let mut sim = Simulation { params: setup.params, step_cfg, table: setup.table, steps: 0, buffers, engine };
         let mut rec = Recorder::untimed(ctx, "tidal.analyse");
         sim.encode_analyse(&mut rec)?;
         rec.submit();
@@ -176,6 +198,7 @@ impl Simulation {
             k.sort.encode_clears(rec.encoder(), &self.buffers);
         }
         rec.pass(stage.name(), |pass| match stage {
+            Stage::Timestep => k.timestep.encode_direct(pass, n),
             Stage::Cells => k.cells.dispatch(pass, n),
             Stage::Sort => k.sort.encode(pass, n),
             Stage::Ranges => k.ranges.dispatch(pass, cells),
@@ -186,15 +209,13 @@ impl Simulation {
         })
     }
 
-    /// Records one full time step, stage by stage in the paper's order.
+    /// Records one full time step at the controller's current dt, stage by stage in the
+    /// paper's order (no controller: tests and benchmarks of the stages).
     pub fn encode_step(&self, rec: &mut Recorder) -> Result<()> {
-        self.encode_stage(rec, Stage::Cells)?;
-        self.encode_stage(rec, Stage::Sort)?;
-        self.encode_stage(rec, Stage::Ranges)?;
-        self.encode_stage(rec, Stage::Density)?;
-        self.encode_stage(rec, Stage::Normals)?;
-        self.encode_stage(rec, Stage::Forces)?;
-        self.encode_stage(rec, Stage::Integrate)
+        for stage in &Stage::ALL[1..] {
+            self.encode_stage(rec, *stage)?;
+        }
+        Ok(())
     }
 
     /// Records cells through normals on the current state and copies the sorted state back,
@@ -217,34 +238,147 @@ impl Simulation {
         Ok(())
     }
 
-    /// Records `substeps` time steps; with `keys_uploaded` the first step skips the cells stage
-    /// because the cell ids were computed on the CPU and uploaded (hybrid hashing).
-    pub fn encode_steps(&mut self, rec: &mut Recorder, substeps: u32, keys_uploaded: bool) -> Result<()> {
+    /// Records one stage of a controlled substep, its dispatch sizes read from the
+    /// controller's arguments (GPU backend only).
+    fn encode_stage_indirect(&self, rec: &mut Recorder, k: &GpuStages, stage: Stage) -> Result<()> {
+        let args = &self.buffers.step_args;
+        let p = timestep::slot_offset(timestep::SLOT_PARTICLES);
+        let c = timestep::slot_offset(timestep::SLOT_CELLS);
+        rec.pass(stage.name(), |pass| match stage {
+            Stage::Timestep => k.timestep.encode(pass, args),
+            Stage::Cells => k.cells.dispatch_indirect(pass, args, p),
+            Stage::Sort => {
+                k.timestep.encode_clear(pass, args);
+                k.sort.encode_indirect(pass, args, p, &k.timestep.level_offsets);
+            }
+            Stage::Ranges => k.ranges.dispatch_indirect(pass, args, c),
+            Stage::Density => k.density.dispatch_indirect(pass, args, p),
+            Stage::Normals => k.normals.dispatch_indirect(pass, args, p),
+            Stage::Forces => k.forces.dispatch_indirect(pass, args, p),
+            Stage::Integrate => k.integrate.dispatch_indirect(pass, args, p),
+        })
+    }
+
+    /// Records the opening of a frame: the controller's time within the frame and its
+    /// substep count go back to 0 (on the CPU backend, the twin's).
+    pub fn encode_begin(&mut self, rec: &mut Recorder) -> Result<()> {
+        match &mut self.engine {
+            Engine::Cpu(twin) => {
+                twin.begin_frame();
+                Ok(())
+            }
+            Engine::Gpu(k) => rec.pass(Stage::Timestep.name(), |pass| k.timestep.encode_begin(pass)),
+        }
+    }
+
+    /// Records `substeps` controlled substeps of the frame opened by `encode_begin`; those past
+    /// the frame's end are skipped on the GPU. With `keys_uploaded` the first skips the cells
+    /// stage because the cell ids were computed on the CPU and uploaded (hybrid hashing). On the
+    /// CPU backend the twin runs them now, stopping at the frame's end, and uploads its state;
+    /// returns how many ran there (on the GPU: how many were recorded).
+    pub fn encode_substeps(&mut self, rec: &mut Recorder, substeps: u32, keys_uploaded: bool) -> Result<u32> {
         if let Engine::Cpu(twin) = &mut self.engine {
+            let mut ran = 0;
             for _ in 0..substeps {
-                twin.step_timed(&mut |stage, ms| rec.host.add(stage, ms, Clock::Host));
+                if !twin.substep_timed(&mut |stage, ms| rec.host.add(stage, ms, Clock::Host)) {
+                    break;
+                }
+                ran += 1;
             }
             upload_twin(rec.ctx(), &self.buffers, twin);
-            self.steps += substeps as u64;
-            return Ok(());
+            return Ok(ran);
         }
-        for k in 0..substeps {
-            if !(k == 0 && keys_uploaded) {
-                self.encode_stage(rec, Stage::Cells)?;
+        let Engine::Gpu(k) = &self.engine else { unreachable!() };
+        for i in 0..substeps {
+            self.encode_stage_indirect(rec, k, Stage::Timestep)?;
+            if !(i == 0 && keys_uploaded) {
+                self.encode_stage_indirect(rec, k, Stage::Cells)?;
             }
-            for stage in &Stage::ALL[1..] {
-                self.encode_stage(rec, *stage)?;
+            for stage in &Stage::ALL[2..] {
+                self.encode_stage_indirect(rec, k, *stage)?;
             }
         }
-        self.steps += substeps as u64;
+        Ok(substeps)
+    }
+
+    /// The CPU backend's controller state (the GPU's is read back with `copy_step_state`).
+    pub fn cpu_step_state(&self) -> Option<StepState> {
+        match &self.engine {
+            Engine::Cpu(twin) => Some(twin.step),
+            Engine::Gpu(_) => None,
+        }
+    }
+
+    /// Records the copy of the controller's state into the belt.
+    pub fn copy_step_state(&self, ctx: &GpuContext, enc: &mut wgpu::CommandEncoder, belt: &mut ReadbackBelt) -> Ticket {
+        belt.copy_buffer(ctx, enc, &self.buffers.step_state, std::mem::size_of::<StepState>() as u64)
+    }
+
+    /// Reads the controller's state, waiting for it.
+    pub fn read_step_state(&self, ctx: &GpuContext) -> Result<StepState> {
+        let v: Vec<StepState> = readback::read_buffer(ctx, &self.buffers.step_state, 1)?;
+        v.first().copied().ok_or_else(|| TidalError::Device("internal: empty step state readback".into()))
+    }
+
+    /// Records one controlled substep of the frame opened by `encode_begin`, waits for it and
+    /// returns the controller's state after it (`done` set on the frame's last substep; a
+    /// substep after that changes nothing). For tests, which follow dt substep by substep.
+    pub fn substep(&mut self, ctx: &GpuContext) -> Result<StepState> {
+        let mut rec = Recorder::untimed(ctx, "tidal.substep");
+        self.encode_substeps(&mut rec, 1, false)?;
+        rec.submit();
+        match self.cpu_step_state() {
+            Some(s) => Ok(s),
+            None => self.read_step_state(ctx),
+        }
+    }
+
+    /// `encode_begin` on its own submission.
+    pub fn begin_frame(&mut self, ctx: &GpuContext) -> Result<()> {
+        let mut rec = Recorder::untimed(ctx, "tidal.begin");
+        self.encode_begin(&mut rec)?;
+        rec.submit();
         Ok(())
     }
 
-    /// Runs `substeps` time steps and waits for them.
+    /// Simulates one whole frame (1 / fps) with the controller, in chunks of at most
+    /// `timestep::MAX_CHUNK` substeps, and waits for it; returns the controller's state at its end.
+    pub fn advance_frame(&mut self, ctx: &GpuContext) -> Result<StepState> {
+        self.begin_frame(ctx)?;
+        let mut estimate = u64::from(self.step_cfg.substeps.max(1));
+        loop {
+            let mut rec = Recorder::untimed(ctx, "tidal.substeps");
+            self.encode_substeps(&mut rec, timestep::chunk_size(estimate, u64::MAX, timestep::MAX_CHUNK), false)?;
+            rec.submit();
+            let s = match self.cpu_step_state() {
+                Some(s) => s,
+                None => self.read_step_state(ctx)?,
+            };
+            if s.done != 0 {
+                self.steps += u64::from(s.substeps);
+                return Ok(s);
+            }
+            estimate = timestep::remaining_estimate(&self.step_cfg, &s);
+        }
+    }
+
+    /// Runs `substeps` time steps at the controller's current dt (`params.dt` unless a
+    /// controlled frame ran: a fixed plan) and waits for them. For tests.
     pub fn advance(&mut self, ctx: &GpuContext, substeps: u32) -> Result<()> {
-        let mut rec = Recorder::untimed(ctx, "tidal.advance");
-        self.encode_steps(&mut rec, substeps, false)?;
-        rec.submit();
+        if let Engine::Cpu(twin) = &mut self.engine {
+            for _ in 0..substeps {
+                twin.step();
+            }
+            upload_twin(ctx, &self.buffers, twin);
+            self.steps += substeps as u64;
+            return ctx.wait();
+        }
+        for _ in 0..substeps {
+            let mut rec = Recorder::untimed(ctx, "tidal.advance");
+            self.encode_step(&mut rec)?;
+            rec.submit();
+        }
+        self.steps += substeps as u64;
         ctx.wait()
     }
 
@@ -322,8 +456,8 @@ impl StateReadback {
 
 impl GpuState {
     /// Health numbers of this state (see `progress::Health`).
-    pub fn health(&self, params: &SimParams) -> crate::progress::Health {
-        let mut h = crate::progress::Health { dt: params.dt, ..Default::default() };
+    pub fn health(&self, params: &SimParams, dt: f32) -> crate::progress::Health {
+        let mut h = crate::progress::Health { dt, ..Default::default() };
         let mut sum = 0.0f64;
         let mut cnt = 0u32;
         for (i, v) in self.vel.iter().enumerate() {
@@ -347,7 +481,21 @@ impl GpuState {
             cnt += 1;
         }
         h.density_err_mean = if cnt > 0 { (sum / cnt as f64) as f32 } else { 0.0 };
-        h.cfl = h.max_speed * params.dt / params.h;
+        h.cfl = h.max_speed * dt / params.h;
         h
+    }
+}
+
+/// Levels of the sort's prefix sum over `cells` counters in blocks of `wg` (as `Buffers::new`).
+fn scan_level_count(cells: u32, wg: u32) -> usize {
+    let mut len = cells;
+    let mut levels = 1;
+    loop {
+        let blocks = len.div_ceil(wg).max(1);
+        if blocks == 1 {
+            return levels;
+        }
+        levels += 1;
+        len = blocks;
     }
 }

@@ -3,7 +3,7 @@
 
 use crate::cpu::kernel;
 use crate::error::Result;
-use crate::gpu::types::{SimParams, WALL_TABLE_LEN};
+use crate::gpu::types::{SimParams, StepCfg, WALL_TABLE_LEN};
 use crate::scene::{Backend, Hashing, Scene};
 
 #[derive(Clone, Debug)]
@@ -13,8 +13,11 @@ pub struct SimSetup {
     /// Initial positions (w = 1) and velocities (w = 0), m and m/s.
     pub pos: Vec<[f32; 4]>,
     pub vel: Vec<[f32; 4]>,
-    /// Substeps per frame; `params.dt * substeps` = 1 / fps.
+    /// Substeps per frame of the fixed plan; `params.dt * substeps` = 1 / fps. With the
+    /// adaptive step, the fewest a frame can take (at `step.dt_cap`).
     pub substeps: u32,
+    /// The substep plan the GPU controller follows (`sim::timestep`).
+    pub step: StepCfg,
     /// Lattice spacing, m.
     pub spacing: f32,
     /// Where the step runs (`Auto` is resolved against the adapter by `Simulation::new`).
@@ -27,15 +30,44 @@ pub fn grid_dims(min: [f32; 3], max: [f32; 3], h: f32) -> [u32; 4] {
     crate::scene::Grid::new(min, max, h).dims_u32()
 }
 
-/// Substep length and count for one frame (docs/physics.md, "Time step").
-pub fn time_step(h: f32, speed_of_sound: f32, cfl: f32, viscosity: f32, dt_max: f32, fps: f32) -> (f32, u32) {
+/// The state-free bound on the substep, s: min(dt_max, cfl h / c, 0.125 h^2 / viscosity)
+/// (docs/physics.md, "Time step").
+pub fn dt_cap(h: f32, speed_of_sound: f32, cfl: f32, viscosity: f32, dt_max: f32) -> f32 {
     let mut dt = dt_max.min(cfl * h / speed_of_sound);
     if viscosity > 0.0 {
         dt = dt.min(0.125 * h * h / viscosity);
     }
+    dt
+}
+
+/// Substeps of length `dt` a frame at `fps` needs, at least 1 (saturates at u32::MAX).
+pub fn substeps_for(dt: f32, fps: f32) -> u32 {
+    (((1.0 / fps) / dt).ceil() as u32).max(1)
+}
+
+/// Substep length and count for one frame of the fixed plan (docs/physics.md, "Time step").
+pub fn time_step(h: f32, speed_of_sound: f32, cfl: f32, viscosity: f32, dt_max: f32, fps: f32) -> (f32, u32) {
+    let dt = dt_cap(h, speed_of_sound, cfl, viscosity, dt_max);
     let frame = 1.0 / fps;
-    let substeps = ((frame / dt).ceil() as u32).max(1);
+    let substeps = substeps_for(dt, fps);
     (frame / substeps as f32, substeps)
+}
+
+/// The substep plan of a (validated) scene: the fixed plan, or with `simulation.adaptive` the
+/// controller's bounds: dt in [min(dt_min, cap), cap] with cap = `dt_cap`.
+pub fn step_plan(scene: &Scene, params: &SimParams, substeps: u32) -> StepCfg {
+    let sim = &scene.simulation;
+    let mut cfg = crate::sim::timestep::fixed_cfg(params, substeps);
+    cfg.frame_len = 1.0 / scene.output.fps;
+    if sim.adaptive {
+        let cap = dt_cap(params.h, sim.speed_of_sound, sim.cfl, scene.material.viscosity, sim.dt_max);
+        cfg.adaptive = 1;
+        cfg.cfl = sim.cfl;
+        cfg.dt_cap = cap;
+        cfg.dt_min = sim.dt_min.min(cap);
+        cfg.gravity = sim.gravity.iter().map(|g| f64::from(*g) * f64::from(*g)).sum::<f64>().sqrt() as f32;
+    }
+    cfg
 }
 
 /// Largest particle count and cell count the device's buffer limits allow.
@@ -113,6 +145,7 @@ impl SimSetup {
             _pad2: 0.0,
         };
         Ok(SimSetup {
+            step: step_plan(scene, &params, substeps),
             params,
             table: kernel::wall_table(&params),
             pos: sampled.pos.iter().map(|p| [p[0], p[1], p[2], 1.0]).collect(),

@@ -62,6 +62,27 @@ impl Sort {
         enc.clear_buffer(&b.cursor, 0, None);
     }
 
+    /// The dispatch sizes of `encode`: the per-particle kernels' for `n`, and each scan level's
+    /// (its block scan and its add-back dispatch the same count with the same workgroup).
+    pub fn args(&self, n: u32) -> ([u32; 3], Vec<[u32; 3]>) {
+        (self.histogram.args(n), self.scan_blocks.iter().zip(&self.scan_n).map(|(k, n)| k.args(*n)).collect())
+    }
+
+    /// `encode` with every dispatch's size read from `args`: the per-particle kernels' at
+    /// byte offset `particles`, scan level i's at `levels[i]` (the timestep stage writes them).
+    pub fn encode_indirect(&self, pass: &mut wgpu::ComputePass<'_>, args: &wgpu::Buffer, particles: u64, levels: &[u64]) {
+        self.histogram.dispatch_indirect(pass, args, particles);
+        for (k, off) in self.scan_blocks.iter().zip(levels) {
+            k.dispatch_indirect(pass, args, *off);
+        }
+        for (i, k) in self.scan_add.iter().enumerate().rev() {
+            k.dispatch_indirect(pass, args, levels[i]);
+        }
+        self.scatter.dispatch_indirect(pass, args, particles);
+        self.rank.dispatch_indirect(pass, args, particles);
+        self.reorder.dispatch_indirect(pass, args, particles);
+    }
+
     pub fn encode(&self, pass: &mut wgpu::ComputePass<'_>, n: u32) {
         self.histogram.dispatch(pass, n);
         for (k, n) in self.scan_blocks.iter().zip(&self.scan_n) {

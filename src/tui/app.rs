@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use crossterm::event::{KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
 
-use crate::progress::{Command, Event, FrameStats, Health, Preview, RunInfo, Summary};
+use crate::progress::{Command, Event, FrameStats, Health, Preview, RunInfo, StepStats, SubstepProgress, Summary};
 
 /// How many frame times the sparkline keeps.
 pub const FRAME_TIME_HISTORY: usize = 240;
@@ -40,6 +40,9 @@ pub struct App {
     pub frame_ms: VecDeque<u64>,
     /// The latest health report (not every frame carries one).
     pub health: Option<Health>,
+    /// The latest frame's time step, and progress within the frame in flight (long frames).
+    pub step: Option<StepStats>,
+    pub substeps: Option<SubstepProgress>,
     pub preview: Option<Preview>,
     pub logs: VecDeque<String>,
     pub paused: bool,
@@ -88,9 +91,14 @@ impl App {
                 if let Some(h) = &stats.health {
                     self.health = Some(h.clone());
                 }
+                if stats.step.is_some() {
+                    self.step = stats.step;
+                }
+                self.substeps = None;
                 self.progress_at = self.now;
                 self.last = Some(stats);
             }
+            Event::Substeps(p) => self.substeps = Some(p),
             Event::FrameWritten { path, preview, .. } => {
                 self.frames_written += 1;
                 self.last_path = Some(path);

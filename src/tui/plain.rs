@@ -6,7 +6,7 @@ use std::io::Write;
 use std::time::{Duration, Instant};
 
 use super::app::{fmt_duration, rate, sanitize};
-use crate::progress::{Event, FrameStats, StageTiming, Summary};
+use crate::progress::{Event, FrameStats, StageTiming, SubstepProgress, Summary};
 
 /// Least time between two progress lines.
 pub const PROGRESS_INTERVAL: Duration = Duration::from_secs(1);
@@ -64,6 +64,11 @@ pub fn stage_table_text(timings: &[StageTiming]) -> String {
         if total > 0.0 { 100.0 } else { 0.0 }
     ));
     out
+}
+
+/// Progress within a long frame: `frame 3: substep 2400/~10000`.
+pub fn substep_line(p: &SubstepProgress) -> String {
+    format!("frame {}: substep {}/~{}", p.frame, p.done, p.total)
 }
 
 /// One progress line: `frame 12/60  20%  2.40 fps  eta 19s  sim t=0.400s  steps 480`.
@@ -137,6 +142,12 @@ impl<O: Write, E: Write> PlainPrinter<O, E> {
                     self.last_progress = Some(now);
                 }
             }
+            Event::Substeps(p) => {
+                if self.last_progress.is_none_or(|t| now.saturating_duration_since(t) >= PROGRESS_INTERVAL) {
+                    writeln!(self.err, "{}", substep_line(p))?;
+                    self.last_progress = Some(now);
+                }
+            }
             Event::FrameWritten { .. } | Event::Failed(_) => {}
             Event::Log(msg) => {
                 for line in msg.lines() {
@@ -145,6 +156,9 @@ impl<O: Write, E: Write> PlainPrinter<O, E> {
             }
             Event::Finished(s) => {
                 writeln!(self.out, "{}", summary_line(s))?;
+                if let Some(step) = &s.step {
+                    writeln!(self.out, "  {}", step.line())?;
+                }
                 for note in &s.notes {
                     writeln!(self.out, "  {}", sanitize(note))?;
                 }

@@ -14,7 +14,7 @@ use ratatui::widgets::{
 use ratatui::Frame;
 
 use super::app::{fmt_duration, App, StageStats};
-use crate::progress::{Clock, Health, Preview};
+use crate::progress::{Clock, Health, Preview, StepStats, SubstepProgress};
 
 /// CFL number above which the health panel shows red (explicit integration is unstable).
 pub const CFL_RED: f32 = 1.0;
@@ -55,7 +55,7 @@ pub fn draw(frame: &mut Frame, app: &App) {
     );
     frame.render_widget(share_chart(&app.stages), left[1]);
 
-    let right = Layout::vertical([Constraint::Min(4), Constraint::Length(7)]).split(middle[1]);
+    let right = Layout::vertical([Constraint::Min(4), Constraint::Length(7), Constraint::Length(4)]).split(middle[1]);
     let title = match &app.preview {
         Some(p) => format!(" preview {}x{} ", p.width, p.height),
         None => " preview ".to_string(),
@@ -71,6 +71,7 @@ pub fn draw(frame: &mut Frame, app: &App) {
         inner,
     );
     frame.render_widget(health_panel(app.health.as_ref()), right[1]);
+    frame.render_widget(step_panel(app.step.as_ref(), app.substeps.as_ref()), right[2]);
 
     let bottom =
         Layout::horizontal([Constraint::Percentage(40), Constraint::Percentage(60)]).split(rows[4]);
@@ -354,6 +355,32 @@ pub fn health_panel(health: Option<&Health>) -> Paragraph<'static> {
             Span::raw(h.spray.to_string()),
         ]),
     ];
+    Paragraph::new(lines).block(block)
+}
+
+/// The time step block: the last frame's dt range and substeps, and progress within a long frame.
+pub fn step_panel(step: Option<&StepStats>, sub: Option<&SubstepProgress>) -> Paragraph<'static> {
+    let block = Block::default().borders(Borders::ALL).title(" time step ");
+    let label = Style::default().fg(Color::DarkGray);
+    let mut lines = Vec::new();
+    if let Some(s) = step {
+        lines.push(Line::from(vec![
+            Span::styled("dt ", label),
+            Span::raw(format!("{:.4}..{:.4} ms", s.dt_min * 1e3, s.dt_max * 1e3)),
+            Span::styled("  last ", label),
+            Span::raw(format!("{:.4} ms", s.dt_last * 1e3)),
+        ]));
+        lines.push(Line::from(vec![Span::styled("substeps ", label), Span::raw(format!("{} in the last frame", s.substeps))]));
+    }
+    if let Some(p) = sub {
+        lines.push(Line::from(vec![
+            Span::styled(format!("frame {} ", p.frame), label),
+            Span::raw(format!("substep {}/~{}", p.done, p.total)),
+        ]));
+    }
+    if lines.is_empty() {
+        return Paragraph::new("no frame simulated yet").block(block);
+    }
     Paragraph::new(lines).block(block)
 }
 

@@ -102,7 +102,8 @@ pub fn params(c: &Config, n: usize) -> (SimParams, [[f32; 4]; WALL_TABLE_LEN], u
 
 pub fn setup(c: &Config, pos: Vec<[f32; 4]>, vel: Vec<[f32; 4]>) -> SimSetup {
     let (params, table, substeps) = params(c, pos.len());
-    SimSetup { params, table, pos, vel, substeps, spacing: c.spacing, backend: tidal::scene::Backend::Gpu }
+    let step = tidal::sim::timestep::fixed_cfg(&params, substeps);
+    SimSetup { params, table, pos, vel, substeps, step, spacing: c.spacing, backend: tidal::scene::Backend::Gpu }
 }
 
 /// A lattice block of particles at `spacing`, cell centres from `lo` to `hi`.

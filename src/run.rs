@@ -228,15 +228,37 @@ fn run_info(ctx: &GpuContext, scene: &Scene, setup: &SimSetup, pass_dir: PathBuf
     }
 }
 
+/// The time step plan, for the log.
+fn step_line(setup: &SimSetup) -> String {
+    let c = &setup.step;
+    if c.adaptive != 0 {
+        format!(
+            "time step: adaptive, dt = cfl {} x spacing / v_max within {:.4}..{:.4} ms; a frame of {:.4} s takes {} to {} substeps",
+            c.cfl,
+            c.dt_min * 1e3,
+            c.dt_cap * 1e3,
+            c.frame_len,
+            crate::sim::setup::substeps_for(c.dt_cap, 1.0 / c.frame_len),
+            crate::sim::setup::substeps_for(c.dt_min, 1.0 / c.frame_len)
+        )
+    } else {
+        format!("time step: fixed, {} substeps of {:.4} ms per frame", c.substeps, c.dt_fixed * 1e3)
+    }
+}
+
 /// Runs the job to the end (or until `Stop`), sending events; returns the summary.
 pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, commands: &Receiver<Command>) -> Result<Summary> {
     let start = Instant::now();
     let pass_dir = job.pass_dir();
     let scene = &job.scene;
+    // Before anything large is allocated (the particles are sampled in `from_scene`).
+    let memory = crate::sim::memory::check_scene(scene, ctx.info.device_type == wgpu::DeviceType::Cpu, ctx.limits.max_buffer_size, ctx.max_binding())?;
     let setup = SimSetup::from_scene(scene, ctx.max_binding())?;
     let view = frame_view(scene, setup.spacing)?;
     let frames = scene.output.frames;
     let _ = events.send(Event::Started(run_info(ctx, scene, &setup, pass_dir.clone())));
+    let _ = events.send(Event::Log(memory.line()));
+    let _ = events.send(Event::Log(step_line(&setup)));
     let outputs = &mut job.outputs;
     let driver = match FrameDriver::new(ctx, &setup, view, scene.render.width, scene.render.height, scene.simulation.hashing) {
         Ok(d) => d,

@@ -10,6 +10,7 @@ pub mod density;
 pub mod forces;
 pub mod hybrid;
 pub mod integrate;
+pub mod memory;
 pub mod normals;
 pub mod ranges;
 pub mod setup;

@@ -78,6 +78,20 @@ pub struct SizeResult {
     /// Mean device time of the render passes, ms.
     pub render_gpu_ms: Option<f64>,
     pub stages: Vec<StageRow>,
+    /// The time step over the measured frames (one substep each): the controller's dt range
+    /// and last value, s, and substeps per frame.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_step: Option<BenchStep>,
+}
+
+/// `progress::StepSummary` as `tidal bench` reports it.
+#[derive(Clone, Debug, Serialize, serde::Deserialize, PartialEq)]
+pub struct BenchStep {
+    pub adaptive: bool,
+    pub dt_min: f32,
+    pub dt_max: f32,
+    pub dt_last: f32,
+    pub substeps_per_frame: f64,
 }
 
 #[derive(Clone, Debug, Serialize, serde::Deserialize)]
@@ -117,6 +131,7 @@ pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32, m
     let mut driver = FrameDriver::new(ctx, &setup, view, width, height, hashing)?;
     let warmup = 3;
     let mut stats = StageStats::default();
+    let mut steps = crate::progress::StepSummary::default();
     let mut t0 = Instant::now();
     let total = warmup + frames;
     for f in 0..total {
@@ -129,12 +144,25 @@ pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32, m
         for r in driver.submit(req)? {
             if r.frame >= warmup {
                 stats.record(&r.timings.0);
+                if let Some(s) = &r.step {
+                    steps.record(s);
+                }
             }
         }
     }
     for r in driver.finish()? {
         stats.record(&r.timings.0);
+        if let Some(s) = &r.step {
+            steps.record(s);
+        }
     }
+    let time_step = (steps.frames > 0).then(|| BenchStep {
+        adaptive: driver.sim.step_cfg.adaptive != 0,
+        dt_min: steps.dt_min,
+        dt_max: steps.dt_max,
+        dt_last: steps.dt_last,
+        substeps_per_frame: steps.substeps_mean,
+    });
     let wall = t0.elapsed().as_secs_f64() * 1e3;
     let nf = frames.max(1) as f64;
     // The frame's work: the step's stages (on the device, or the CPU twins on the host) and
@@ -166,6 +194,7 @@ pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32, m
         step_gpu_ms: have.then_some(step),
         render_gpu_ms: have.then_some(render),
         stages,
+        time_step,
     })
 }
 

@@ -344,6 +344,7 @@ fn fig9_report() -> BenchReport {
                 step_gpu_ms: None,
                 render_gpu_ms: None,
                 stages: vec![StageRow { stage: "density".into(), ms: 0.1, share: 1.0, clock: "gpu".into() }],
+                time_step: None,
             });
         }
     }

@@ -130,22 +130,25 @@ impl MemoryEstimate {
         let cells = scene.grid().cells.unwrap_or(u64::MAX);
         let pixels = u64::from(scene.render.width).saturating_mul(u64::from(scene.render.height));
         let largest = [
-            (n.saturating_mul(16), scene.resolution_key(), "a particle buffer (16 bytes per particle)"),
-            (cells.saturating_mul(8), scene.resolution_key(), "the grid's ranges buffer (8 bytes per cell)"),
-            (pixels.saturating_mul(8), "render.width", "an 8-byte-per-pixel render target"),
+            (n, 16, scene.resolution_key(), "a particle buffer", "particles"),
+            (cells, 8, scene.resolution_key(), "the grid's ranges buffer", "cells"),
+            (pixels, 8, "render.width", "a render target", "pixels"),
         ];
-        for (bytes, field, what) in largest {
-            let limit = max_buffer.min(max_binding);
+        let limit = max_buffer.min(max_binding);
+        for (count, per, field, what, unit) in largest {
+            let bytes = count.saturating_mul(per);
             if bytes > limit {
                 return Err(scene.error(
                     field,
                     format!(
-                        "{what} needs {} but this device allows {} per buffer (max_buffer_size {}, max_storage_buffer_binding_size {}); \
+                        "{what} for {count} {unit} needs {} ({per} bytes each) but this device allows {} per buffer \
+                         (max_buffer_size {}, max_storage_buffer_binding_size {}): the maximum is {} {unit}; \
                          use fewer particles, a smaller domain or a smaller image",
                         fmt_bytes(bytes),
                         fmt_bytes(limit),
                         fmt_bytes(max_buffer),
-                        fmt_bytes(max_binding)
+                        fmt_bytes(max_binding),
+                        limit / per
                     ),
                 ));
             }

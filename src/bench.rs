@@ -156,7 +156,7 @@ pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32, m
             steps.record(s);
         }
     }
-    let time_step = (steps.frames > 0).then(|| BenchStep {
+    let time_step = (steps.frames > 0).then_some(BenchStep {
         adaptive: driver.sim.step_cfg.adaptive != 0,
         dt_min: steps.dt_min,
         dt_max: steps.dt_max,

@@ -211,9 +211,12 @@ fn gpu_timestep_stage_matches_cpu_twin() {
     }
 }
 
+/// Positions, velocities and substeps of one frame.
+type Frame = (Vec<[f32; 4]>, Vec<[f32; 4]>, u32);
+
 /// Frames of the falling block through the frame driver with at most `chunk` substeps per
 /// command buffer; the particle state of every frame.
-fn driven(ctx: &tidal::gpu::GpuContext, scene: &Scene, chunk: u32, frames: u32) -> Vec<(Vec<[f32; 4]>, Vec<[f32; 4]>, u32)> {
+fn driven(ctx: &tidal::gpu::GpuContext, scene: &Scene, chunk: u32, frames: u32) -> Vec<Frame> {
     let setup = setup_for(ctx, scene, Backend::Gpu);
     let view = tidal::run::frame_view(scene, setup.spacing).unwrap();
     let mut d = FrameDriver::new(ctx, &setup, view, 32, 32, scene.simulation.hashing).unwrap();

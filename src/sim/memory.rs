@@ -193,7 +193,7 @@ pub fn host_available() -> Option<u64> {
     let ok = unsafe { libc::getrlimit(libc::RLIMIT_AS, &mut lim) } == 0;
     let space = if ok && lim.rlim_cur != libc::RLIM_INFINITY {
         let mapped = std::fs::read_to_string("/proc/self/status").ok().and_then(|s| kib(&s, "VmSize:")).unwrap_or(0);
-        Some((lim.rlim_cur as u64).saturating_sub(mapped))
+        Some(lim.rlim_cur.saturating_sub(mapped))
     } else {
         None
     };

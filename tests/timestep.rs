@@ -268,3 +268,40 @@ fn a_scene_over_the_substep_bound_is_a_scene_error_naming_the_keys() {
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("simulation.dt_max") && err.contains("substeps"), "{err}");
 }
+
+fn screen(app: &tidal::tui::App) -> String {
+    let mut term = ratatui::Terminal::new(ratatui::backend::TestBackend::new(120, 40)).unwrap();
+    term.draw(|f| tidal::tui::ui::draw(f, app)).unwrap();
+    let buf = term.backend().buffer().clone();
+    let area = buf.area;
+    (0..area.height).map(|y| (0..area.width).map(|x| buf[(x, y)].symbol().to_string()).collect::<String>() + "\n").collect()
+}
+
+#[test]
+fn the_tui_and_the_summary_show_the_time_step_and_progress_within_a_frame() {
+    use tidal::progress::{Event, FrameStats, StepStats, StepSummary, SubstepProgress, Summary};
+    let mut app = tidal::tui::App::new(false);
+    let step = StepStats { dt_min: 0.000_25, dt_max: 0.000_5, dt_last: 0.000_3, substeps: 270 };
+    app.on_event(Event::Progress(FrameStats { frame: 3, frames_total: 10, step: Some(step), ..Default::default() }));
+    app.on_event(Event::Substeps(SubstepProgress { frame: 4, done: 96, total: 280 }));
+    let text = screen(&app);
+    assert!(text.contains("time step") && text.contains("0.2500..0.5000 ms") && text.contains("last 0.3000 ms"), "{text}");
+    assert!(text.contains("frame 4 substep 96/~280  (last frame 270)"), "{text}");
+    // The frame's end clears the within-frame progress.
+    app.on_event(Event::Progress(FrameStats { frame: 4, frames_total: 10, step: Some(step), ..Default::default() }));
+    let text = screen(&app);
+    assert!(!text.contains("substep 96") && text.contains("substeps 270 in the last frame"), "{text}");
+
+    let mut s = StepSummary::default();
+    s.record(&step);
+    s.record(&StepStats { dt_min: 0.000_1, dt_max: 0.000_4, dt_last: 0.000_2, substeps: 300 });
+    assert_eq!((s.dt_min, s.dt_max, s.dt_last, s.substeps_min, s.substeps_max, s.substeps_mean), (0.000_1, 0.000_5, 0.000_2, 270, 300, 285.0));
+    let mut p = tidal::tui::PlainPrinter::new(Vec::new(), Vec::new());
+    let now = std::time::Instant::now();
+    p.on_event(&Event::Substeps(SubstepProgress { frame: 4, done: 96, total: 280 }), now).unwrap();
+    p.on_event(&Event::Finished(Summary { frames_written: 2, frames_total: 2, step: Some(s), ..Default::default() }), now).unwrap();
+    let (out, err) = p.into_inner();
+    let (out, err) = (String::from_utf8(out).unwrap(), String::from_utf8(err).unwrap());
+    assert!(err.contains("frame 4: substep 96/~280"), "{err}");
+    assert!(out.contains("time step: dt 0.1000..0.5000 ms (last 0.2000 ms), 270..300 substeps per frame (mean 285.0, 2 frames)"), "{out}");
+}

@@ -370,13 +370,16 @@ pub fn step_panel(step: Option<&StepStats>, sub: Option<&SubstepProgress>) -> Pa
             Span::styled("  last ", label),
             Span::raw(format!("{:.4} ms", s.dt_last * 1e3)),
         ]));
-        lines.push(Line::from(vec![Span::styled("substeps ", label), Span::raw(format!("{} in the last frame", s.substeps))]));
     }
-    if let Some(p) = sub {
-        lines.push(Line::from(vec![
+    // Two lines fit: within a long frame its progress replaces the last frame's count.
+    match (sub, step) {
+        (Some(p), _) => lines.push(Line::from(vec![
             Span::styled(format!("frame {} ", p.frame), label),
             Span::raw(format!("substep {}/~{}", p.done, p.total)),
-        ]));
+            Span::styled(step.map_or(String::new(), |s| format!("  (last frame {})", s.substeps)), label),
+        ])),
+        (None, Some(s)) => lines.push(Line::from(vec![Span::styled("substeps ", label), Span::raw(format!("{} in the last frame", s.substeps))])),
+        (None, None) => {}
     }
     if lines.is_empty() {
         return Paragraph::new("no frame simulated yet").block(block);

@@ -14,7 +14,7 @@ use crate::frame_source::{state_of, FramePlan, FrameRange, FrameSource, ReadAhea
 use crate::gpu::GpuContext;
 use crate::output::list::{self, RunEnd};
 use crate::output::{FrameData, FrameInfo, FrameName, Image, OutputOptions, Outputs, ParticleFrame, RunStart};
-use crate::progress::{Clock, Command, Event, FrameStats, Preview, RunInfo, StageStats, Summary};
+use crate::progress::{Clock, Command, Event, FrameStats, Preview, RunInfo, StageStats, StepSummary, Summary};
 use crate::render::{scene_camera, ColorMode, FluidPass, FluidView, FrameView};
 use crate::scene::{frame_time, Hashing, Pass, Scene};
 use crate::sim::{GpuState, SimSetup};
@@ -155,6 +155,7 @@ struct Running<'a, 'c> {
     checkpoints: Option<(PathBuf, Schedule)>,
     /// One past the last frame of the range.
     end: u32,
+    step: StepSummary,
 }
 
 /// A frame loaded from a cache, kept on the host until its image is back.
@@ -169,13 +170,14 @@ impl Running<'_, '_> {
     /// What frame `f` asks of the driver: particle data leaves the GPU only for frames an
     /// output wants it for and, at most once a second, for the health numbers (and on the last
     /// frame).
-    fn request(&mut self, f: u32, substeps: u32) -> FrameRequest {
+    fn request(&mut self, f: u32) -> FrameRequest {
         let health = self.last_health.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0) || f + 1 == self.end;
         if health {
             self.last_health = Some(Instant::now());
         }
         let state = health || self.outputs.wants_particles(f);
-        FrameRequest { frame: f, substeps: if f > 0 { substeps } else { 0 }, image: true, state, more: f + 1 < self.end }
+        // Every frame after the first runs its whole plan: the controller ends it at f / fps.
+        FrameRequest { frame: f, substeps: if f > 0 { u32::MAX } else { 0 }, image: true, state, more: f + 1 < self.end }
     }
 
     /// Writes a finished frame to every output and reports it; `loaded` is its cached state.
@@ -186,12 +188,17 @@ impl Running<'_, '_> {
         let (sim_time, health, particles) = match loaded {
             Some(l) => {
                 timings.add("cache-read", l.read_ms, Clock::Host);
-                let health = Some(l.state.health(&self.driver.sim.params));
+                let health = Some(l.state.health(&self.driver.sim.params, self.driver.sim.params.dt));
                 (l.particles.time, health, self.outputs.wants_particles(f).then_some(l.particles))
             }
             None => {
-                let sim_time = r.steps as f64 * self.driver.sim.params.dt as f64;
-                let mut health = r.state.as_ref().map(|s| s.health(&self.driver.sim.params));
+                // Frame f ends exactly at f / fps (the controller shortens its last substep).
+                let sim_time = f64::from(f) / f64::from(self.scene.output.fps);
+                let dt = r.step.map_or(self.driver.sim.params.dt, |s| s.dt_last);
+                let mut health = r.state.as_ref().map(|s| s.health(&self.driver.sim.params, dt));
+                if let Some(s) = &r.step {
+                    self.step.record(s);
+                }
                 self.watch_collapse(f, r.state.as_ref(), r.steps, sim_time, &mut health)?;
                 let particles = match &r.state {
                     Some(state) if self.outputs.wants_particles(f) => Some(particle_frame(state, f, sim_time)),
@@ -221,6 +228,7 @@ impl Running<'_, '_> {
             elapsed: self.start.elapsed(),
             timings: timings.0,
             health,
+            step: r.step,
         }));
         Ok(())
     }
@@ -238,7 +246,7 @@ impl Running<'_, '_> {
             engine: sim.engine_name(),
             frame: f,
             steps: sim.steps,
-            time: sim.steps as f64 * sim.params.dt as f64,
+            time: f64::from(f) / f64::from(self.scene.output.fps),
         };
         let path = checkpoint::write(dir, &meta, &sections)?;
         self.outputs.record_checkpoint(crate::output::manifest::Checkpoint { frame: f, path: path.clone() })?;
@@ -263,6 +271,7 @@ impl Running<'_, '_> {
                 elapsed: self.start.elapsed(),
                 timings: Vec::new(),
                 health: health.clone(),
+                step: None,
             }));
             return Err(e);
         }
@@ -313,7 +322,7 @@ impl Running<'_, '_> {
     /// Simulates from frame 0 and renders and writes the frames of `range`, until the end or a
     /// `Stop`; returns whether it stopped early. Frames before the range go through the same
     /// steps (and the same driver calls) as in a whole run, without being read back or written.
-    fn simulate(&mut self, commands: &Receiver<Command>, substeps: u32, range: std::ops::Range<u32>) -> Result<bool> {
+    fn simulate(&mut self, commands: &Receiver<Command>, range: std::ops::Range<u32>) -> Result<bool> {
         let mut paused = false;
         let mut none = Vec::new();
         let fps = self.scene.output.fps;
@@ -331,7 +340,7 @@ impl Running<'_, '_> {
                 self.checkpoint(f)?;
             }
             self.driver.view.camera = scene_camera(self.scene, frame_time(f, fps));
-            let mut req = self.request(f, substeps);
+            let mut req = self.request(f);
             if f < range.start {
                 req.image = false;
                 req.state = false;
@@ -399,11 +408,31 @@ fn run_info(ctx: &GpuContext, scene: &Scene, setup: &SimSetup, pass_dir: PathBuf
     }
 }
 
+/// The time step plan, for the log.
+fn step_line(setup: &SimSetup) -> String {
+    let c = &setup.step;
+    if c.adaptive != 0 {
+        format!(
+            "time step: adaptive, dt = cfl {} x spacing / v_max within {:.4}..{:.4} ms; a frame of {:.4} s takes {} to {} substeps",
+            c.cfl,
+            c.dt_min * 1e3,
+            c.dt_cap * 1e3,
+            c.frame_len,
+            crate::sim::setup::substeps_for(c.dt_cap, 1.0 / c.frame_len),
+            crate::sim::setup::substeps_for(c.dt_min, 1.0 / c.frame_len)
+        )
+    } else {
+        format!("time step: fixed, {} substeps of {:.4} ms per frame", c.substeps, c.dt_fixed * 1e3)
+    }
+}
+
 /// Runs the job to the end (or until `Stop`), sending events; returns the summary.
 pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, commands: &Receiver<Command>) -> Result<Summary> {
     let start = Instant::now();
     let pass_dir = job.pass_dir();
     let scene = &job.scene;
+    // Before anything large is allocated (the particles are sampled in `from_scene`).
+    let memory = crate::sim::memory::check_scene(scene, ctx.info.device_type == wgpu::DeviceType::Cpu, ctx.limits.max_buffer_size, ctx.max_binding())?;
     let setup = SimSetup::from_scene(scene, ctx.max_binding())?;
     let view = frame_view(scene, setup.spacing)?;
     let frames = job.plan.len();
@@ -412,6 +441,8 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
     if let Some(w) = &warning {
         let _ = events.send(Event::Log(w.clone()));
     }
+    let _ = events.send(Event::Log(memory.line()));
+    let _ = events.send(Event::Log(step_line(&setup)));
     let outputs = &mut job.outputs;
     let ck_dir = checkpoint::dir_for(scene);
     let simulating = matches!(job.plan.source, FrameSource::Simulate);
@@ -460,11 +491,20 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
         first,
         checkpoints: use_ck.then(|| (ck_dir.clone(), Schedule::new(job.checkpoints, first))),
         end: job.plan.range.end,
+        step: StepSummary::default(),
     };
+    // Progress within long frames (more than one chunk of substeps).
+    let substep_events = events.clone();
+    r.driver.on_substeps = Some(Box::new(move |p| {
+        if p.total > u64::from(crate::sim::timestep::MAX_CHUNK) {
+            let _ = substep_events.send(Event::Substeps(p));
+        }
+    }));
     let result = match &job.plan.source {
-        FrameSource::Simulate => r.simulate(commands, setup.substeps, job.plan.range.clone()),
+        FrameSource::Simulate => r.simulate(commands, job.plan.range.clone()),
         FrameSource::Cache { cache, frames } => r.render_cache(commands, cache.sim_fps, frames),
     };
+    let step = (r.step.frames > 0).then_some(r.step);
     let mut notes = r.driver.hashing.notes.clone();
     notes.extend(r.driver.hashing.overlap_note());
     notes.extend(r.collapse.note());
@@ -488,6 +528,7 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
         stopped_early: stopped,
         timings: stats.means(),
         notes,
+        step,
     })
 }
 

@@ -8,6 +8,9 @@
 #import common/color
 
 // Twin of `SphereUniform` in src/gpu/types.rs (layout checked by tests/shaders.rs).
+// A read-only storage buffer, not a uniform, on purpose: lavapipe (Mesa 22.3) inlines uniform
+// values that alone decide a branch (here `spheres.mode`) and JIT-compiles a fresh variant of
+// `resolve` on every dispatch without freeing it, about 170 KiB a frame (docs/soak.md).
 struct Spheres {
     background: vec4<f32>,
     mode: u32,
@@ -16,7 +19,7 @@ struct Spheres {
     _pad2: u32,
 }
 
-@group(0) @binding(2) var<uniform> spheres: Spheres;
+@group(0) @binding(2) var<storage, read> spheres: Spheres;
 @group(0) @binding(3) var<storage, read> normal: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read_write> depth_key: array<atomic<u32>>;
 @group(0) @binding(5) var<storage, read_write> index_key: array<atomic<u32>>;

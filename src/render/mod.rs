@@ -152,7 +152,8 @@ impl Renderer {
         let pixels = width as u64 * height as u64;
         let module = Module::load(ctx, "render/spheres")?;
         let camera = uniform_of::<CameraUniform>(ctx, "tidal.camera");
-        let spheres = uniform_of::<SphereUniform>(ctx, "tidal.spheres");
+        // Storage, not uniform: see the note on `spheres` in spheres.wgsl (a lavapipe leak).
+        let spheres = storage_buffer(ctx, "tidal.spheres", std::mem::size_of::<SphereUniform>() as u64);
         let depth_key = storage_buffer(ctx, "tidal.spheres.depth", pixels * 4);
         let index_key = storage_buffer(ctx, "tidal.spheres.index", pixels * 4);
         let color = storage_buffer(ctx, "tidal.spheres.color", pixels * 4);

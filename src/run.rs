@@ -101,6 +101,7 @@ pub fn fluid_view(scene: &Scene, spacing: f32) -> Option<FluidView> {
         spacing,
         domain_min: scene.domain.min,
         domain_max: scene.domain.max,
+        anisotropic: r.anisotropic,
     })
 }
 

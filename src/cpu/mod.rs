@@ -3,6 +3,7 @@
 //! can compare GPU and CPU stage by stage. Each particle's sums run on one rayon thread, so the
 //! results do not depend on the thread count.
 
+pub mod anisotropy;
 pub mod cells;
 pub mod density;
 pub mod energy;

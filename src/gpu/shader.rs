@@ -49,6 +49,10 @@ pub const FILES: &[ShaderFile] = shader_files![
     "render/curvature_flow",
     "render/fluid_normals",
     "render/shade",
+    "render/anisotropy",
+    "render/ellipsoid",
+    "render/depth_aniso",
+    "render/thickness_aniso",
 ];
 
 /// Default workgroup size of the per-particle and per-cell kernels.

@@ -9,6 +9,7 @@
 //! this way than as rasterised quads: the work is per covered pixel, not per primitive.
 //! The fluid passes (`fluid`) splat their own spheres by compute the same way.
 
+pub mod anisotropy;
 pub mod camera;
 pub mod fluid;
 

@@ -35,6 +35,9 @@ pub struct RenderCfg {
     /// Curvature-flow step, dimensionless (stable up to 0.5).
     #[default = 0.25]
     pub curvature_dt: f32,
+    /// Fluid passes: draw particles as anisotropic ellipsoids (Yu and Turk 2013).
+    #[default = true]
+    pub anisotropic: bool,
 }
 
 impl RenderCfg {

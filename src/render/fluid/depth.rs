@@ -45,8 +45,10 @@ impl Depth {
         Ok(Depth { splat: Splat::new(ctx, t, sim, "depth", own)? })
     }
 
-    pub fn encode(&self, rec: &mut Recorder, t: &Targets, size: (u32, u32), particles: u32) -> Result<()> {
+    /// Records the pass with the sphere splat, or with `ellipsoids` (render/depth_aniso) when given.
+    pub fn encode(&self, rec: &mut Recorder, t: &Targets, size: (u32, u32), particles: u32, ellipsoids: Option<&Splat>) -> Result<()> {
         rec.encoder().clear_buffer(&t.depth_key, 0, None);
-        rec.pass("fluid-depth", |pass| self.splat.record(pass, particles, size))
+        let splat = ellipsoids.unwrap_or(&self.splat);
+        rec.pass("fluid-depth", |pass| splat.record(pass, particles, size))
     }
 }

@@ -1,6 +1,9 @@
 //! Screen-space fluid rendering (van der Laan, Green, Sainz 2009, "Screen Space Fluid Rendering
 //! with Curvature Flow"), drawn straight from the simulation's position buffer.
 //!
+//! With `anisotropic` set, the `anisotropy` stage (Yu and Turk 2013, src/render/anisotropy.rs)
+//! runs first and the depth and thickness splats draw its ellipsoids instead of spheres.
+//!
 //! Every stage is compute (on the target GPU fragment shading measured far slower than compute
 //! for the same arithmetic), one timed compute pass per GPU timer row, in order: `background`
 //! (sky, checker floor and box edges, ray-cast per pixel), `fluid-depth` (per-particle sphere
@@ -24,12 +27,14 @@ mod shade;
 mod smooth;
 mod thickness;
 
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
 
 use crate::error::Result;
 use crate::gpu::timer::Recorder;
 use crate::gpu::types::{CameraUniform, FluidUniform};
+use crate::cpu::anisotropy::AnisoParams;
 use crate::gpu::{readback, storage_buffer, GpuContext, Named};
+use crate::render::anisotropy::Anisotropy;
 use crate::output::Image;
 use crate::render::{camera_uniform, check_binding, uniform_of, FrameView};
 use crate::scene::{Pass, Smoothing};
@@ -97,6 +102,8 @@ pub struct FluidView {
     /// Domain corners, m (floor, box edges, depth range of the debug views).
     pub domain_min: [f32; 3],
     pub domain_max: [f32; 3],
+    /// Draw each particle as its anisotropic ellipsoid (Yu and Turk 2013) instead of a sphere.
+    pub anisotropic: bool,
 }
 
 /// An intermediate image of the last encoded frame, for tests and inspection.
@@ -236,6 +243,31 @@ pub struct FluidRenderer {
     shade: shade::Shade,
     /// Where the last encoded frame's smoothed depth is.
     last_smoothed: Cell<DepthSrc>,
+    /// The anisotropy stage and the ellipsoid splats, built on the first anisotropic frame
+    /// (their grid depends on the view's domain and spacing).
+    aniso: RefCell<Option<AnisoPasses>>,
+}
+
+/// The `anisotropy` stage and the depth and thickness splats that draw its ellipsoids.
+struct AnisoPasses {
+    key: ([f32; 3], [f32; 3], f32),
+    stage: Anisotropy,
+    depth: depth::Splat,
+    thickness: depth::Splat,
+}
+
+impl AnisoPasses {
+    fn new(ctx: &GpuContext, t: &Targets, sim: &Simulation, fv: &FluidView) -> Result<AnisoPasses> {
+        let stage = Anisotropy::new(ctx, sim, fv.domain_min, fv.domain_max, fv.spacing)?;
+        let ell = || vec![("ell_c", stage.ell_c.as_entire_binding()), ("ell_m", stage.ell_m.as_entire_binding())];
+        let mut d = vec![("depth_key", t.depth_key.as_entire_binding()), ("depth_out", t.depth_raw.bind())];
+        d.extend(ell());
+        let mut th = vec![("thick_key", t.thick_key.as_entire_binding()), ("thick_out", t.thick[0].bind())];
+        th.extend(ell());
+        let depth = depth::Splat::new(ctx, t, sim, "depth_aniso", Named(d))?;
+        let thickness = depth::Splat::new(ctx, t, sim, "thickness_aniso", Named(th))?;
+        Ok(AnisoPasses { key: (fv.domain_min, fv.domain_max, fv.spacing), stage, depth, thickness })
+    }
 }
 
 impl FluidRenderer {
@@ -254,6 +286,7 @@ impl FluidRenderer {
             shade: shade::Shade::new(ctx, &targets)?,
             targets,
             last_smoothed: Cell::new(DepthSrc::Raw),
+            aniso: RefCell::new(None),
         })
     }
 
@@ -317,11 +350,22 @@ impl FluidRenderer {
         if fv.pass == FluidPass::Fluid {
             self.background.encode(rec, size)?;
         }
+        let mut aniso = self.aniso.borrow_mut();
+        if fv.anisotropic && (needs_depth || needs_thickness) {
+            let key = (fv.domain_min, fv.domain_max, fv.spacing);
+            if aniso.as_ref().map(|a| a.key) != Some(key) {
+                *aniso = Some(AnisoPasses::new(ctx, t, sim, fv)?);
+            }
+            if let Some(a) = aniso.as_ref() {
+                a.stage.encode(rec, &AnisoParams::new(fv.spacing, view.particle_radius.max(1e-9)), n)?;
+            }
+        }
+        let ell = aniso.as_ref().filter(|_| fv.anisotropic);
         if needs_depth {
-            self.depth.encode(rec, t, size, n)?;
+            self.depth.encode(rec, t, size, n, ell.map(|a| &a.depth))?;
         }
         if needs_thickness {
-            self.thickness.encode(rec, t, size, n)?;
+            self.thickness.encode(rec, t, size, n, ell.map(|a| &a.thickness))?;
         }
         let src = if needs_smooth { self.smooth.encode(rec, size, fv.smoothing, fv.iterations)? } else { DepthSrc::Raw };
         self.last_smoothed.set(src);
@@ -334,6 +378,16 @@ impl FluidRenderer {
     /// The frame texture (Rgba8Unorm, sRGB-encoded).
     pub(crate) fn frame_texture(&self) -> &wgpu::Texture {
         &self.targets.out.texture
+    }
+
+    /// Reads the ellipsoids of the last anisotropic frame (tests): `ell_c` and `ell_m` as
+    /// `cpu::anisotropy::Ellipsoid`s; None before the first anisotropic frame.
+    pub fn read_ellipsoids(&self, ctx: &GpuContext, n: usize) -> Result<Option<Vec<crate::cpu::anisotropy::Ellipsoid>>> {
+        let aniso = self.aniso.borrow();
+        let Some(a) = aniso.as_ref() else { return Ok(None) };
+        let c: Vec<[f32; 4]> = readback::read_buffer(ctx, &a.stage.ell_c, n)?;
+        let m: Vec<[[f32; 4]; 2]> = readback::read_buffer(ctx, &a.stage.ell_m, n)?;
+        Ok(Some(c.into_iter().zip(m).map(|(centre, m)| crate::cpu::anisotropy::Ellipsoid { centre, m }).collect()))
     }
 
     /// Reads the last submitted frame back, waiting for it.

@@ -30,10 +30,12 @@ impl Thickness {
         Ok(Thickness { splat, blur_h: Kernel::new(ctx, &blur, "blur_h", &h)?, blur_v: Kernel::new(ctx, &blur, "blur_v", &v)? })
     }
 
-    pub fn encode(&self, rec: &mut Recorder, t: &Targets, size: (u32, u32), particles: u32) -> Result<()> {
+    /// Records the pass with the sphere splat, or with `ellipsoids` (render/thickness_aniso) when given.
+    pub fn encode(&self, rec: &mut Recorder, t: &Targets, size: (u32, u32), particles: u32, ellipsoids: Option<&Splat>) -> Result<()> {
         rec.encoder().clear_buffer(&t.thick_key, 0, None);
+        let splat = ellipsoids.unwrap_or(&self.splat);
         rec.pass("thickness", |pass| {
-            self.splat.record(pass, particles, size);
+            splat.record(pass, particles, size);
             self.blur_h.dispatch_pixels(pass, size);
             self.blur_v.dispatch_pixels(pass, size);
         })

@@ -24,8 +24,6 @@ struct Aniso {
     lambda: f32,
     // Largest ratio of the principal axes.
     k_r: f32,
-    // Eigenvalue of a full isotropic neighbourhood (axis = R at this eigenvalue), m^2.
-    sigma_iso: f32,
     // Axis of a particle with few neighbours, in R.
     k_n: f32,
     // Longest axis, in R.
@@ -36,6 +34,7 @@ struct Aniso {
     _pad0: u32,
     _pad1: u32,
     _pad2: u32,
+    _pad3: u32,
 }
 
 @group(0) @binding(0) var<uniform> aniso: Aniso;
@@ -231,12 +230,13 @@ fn ellipsoids(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_i
     if (ev.y > ev.x) { ev = ev.yxz; let t = e0; e0 = e1; e1 = t; }
     if (ev.z > ev.x) { ev = ev.zyx; let t = e0; e0 = e2; e2 = t; }
     if (ev.z > ev.y) { ev = ev.xzy; let t = e1; e1 = e2; e2 = t; }
-    // Clamped axes (eq. 15), in R.
+    // Clamped axes (eq. 15), in R: a particle with N_eps or fewer neighbours is a sphere of k_n R.
     var ax = vec3<f32>(aniso.k_n);
     if (nb > aniso.n_eps) {
         let s1 = max(ev.x, 0.0);
         let sig = vec3<f32>(s1, max(ev.y, s1 / aniso.k_r), max(ev.z, s1 / aniso.k_r));
-        ax = clamp(sig / aniso.sigma_iso, vec3<f32>(1e-3), vec3<f32>(aniso.max_scale));
+        // Axes proportional to the clamped eigenvalues, with the sphere's volume.
+        ax = clamp(sig / pow(max(sig.x * sig.y * sig.z, 1e-30), 1.0 / 3.0), vec3<f32>(1e-3), vec3<f32>(aniso.max_scale));
     }
     let rr = aniso.particle_radius;
     let inv = 1.0 / (ax * ax * rr * rr);

@@ -46,18 +46,19 @@ fn splat_ellipsoid(i: u32) {
     let hi = min(clamp(vec2<i32>(ceil(max(pa, pb))), vec2<i32>(0), size), lo + vec2<i32>(MAX_SPLAT));
     let m = view_matrix(i);
     let mc = m * c;
-    let qc = dot(c, mc) - 1.0;
     for (var y = lo.y; y < hi.y; y++) {
         for (var x = lo.x; x < hi.x; x++) {
             let d = view_dir(vec2<f32>(f32(x), f32(y)) + vec2<f32>(0.5));
-            // (t d - c)^T M (t d - c) = 1: a t^2 - 2 b t + qc = 0.
+            // (t d - c)^T M (t d - c) = 1 around tm, the ray's M-nearest point to the centre:
+            // with w = tm d - c, (t - tm)^2 a = 1 - w^T M w (no cancellation of large terms).
             let qa = dot(d, m * d);
-            let qb = dot(d, mc);
-            let disc = qb * qb - qa * qc;
-            if (disc >= 0.0 && qa > 0.0) {
-                let h = sqrt(disc);
-                let t0 = (qb - h) / qa;
-                let t1 = (qb + h) / qa;
+            let tm = dot(d, mc) / qa;
+            let w = tm * d - c;
+            let h2 = (1.0 - dot(w, m * w)) / qa;
+            if (h2 >= 0.0 && qa > 0.0) {
+                let h = sqrt(h2);
+                let t0 = tm - h;
+                let t1 = tm + h;
                 ellipsoid_pixel(i, t0, t1, u32(y) * u32(camera.size.x) + u32(x));
             }
         }

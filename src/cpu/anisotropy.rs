@@ -3,7 +3,8 @@
 //! Per particle: the Laplacian-smoothed centre x_i + lambda (x_w - x_i) (eq. 6), the weighted
 //! covariance of the neighbours within r with w = 1 - (d / r)^3 (eqs. 9-11), its eigenvalues by
 //! cyclic Jacobi sweeps (same rotations as the shader), clamped as in eq. 15 (k_r, k_n, N_eps)
-//! and scaled so that a particle inside a filled lattice keeps the sphere radius R.
+//! and scaled to the volume of the sphere of radius R (the paper's k_s instead scales by the
+//! covariance's size; at a flat surface that leaves disks of radius R that do not overlap).
 
 use glam::{Mat3, Vec3};
 use rayon::prelude::*;
@@ -32,8 +33,6 @@ pub struct AnisoParams {
     pub particle_radius: f32,
     pub lambda: f32,
     pub k_r: f32,
-    /// Covariance eigenvalue of a particle inside a filled lattice (its axes are R), m^2.
-    pub sigma_iso: f32,
     pub k_n: f32,
     pub max_scale: f32,
     pub n_eps: u32,
@@ -48,33 +47,11 @@ impl AnisoParams {
             particle_radius,
             lambda: LAMBDA,
             k_r: K_R,
-            sigma_iso: lattice_sigma(spacing, radius),
             k_n: K_N,
             max_scale: MAX_SCALE,
             n_eps: N_EPS,
         }
     }
-}
-
-/// The covariance eigenvalue (any axis: the cubic lattice is isotropic to second order) of the
-/// lattice points of `spacing` within `radius` of a lattice point, weighted as eq. (11).
-pub fn lattice_sigma(spacing: f32, radius: f32) -> f32 {
-    let n = (radius / spacing).ceil() as i32;
-    let (mut sw, mut sxx) = (0.0f64, 0.0f64);
-    for z in -n..=n {
-        for y in -n..=n {
-            for x in -n..=n {
-                let e = Vec3::new(x as f32, y as f32, z as f32) * spacing;
-                let q = e.length() / radius;
-                if q < 1.0 {
-                    let w = (1.0 - q * q * q) as f64;
-                    sw += w;
-                    sxx += w * (e.x * e.x) as f64;
-                }
-            }
-        }
-    }
-    (sxx / sw) as f32
 }
 
 /// One particle's ellipsoid, laid out like the shader's `ell_c` and `ell_m` entries.
@@ -196,7 +173,7 @@ fn ellipsoid(xi: Vec3, sw: f32, sd: Vec3, sxx: Vec3, sxy: Vec3, nb: u32, p: &Ani
     if nb > p.n_eps {
         let s1 = ev[order[0]].max(0.0);
         let sig = Vec3::new(s1, ev[order[1]].max(s1 / p.k_r), ev[order[2]].max(s1 / p.k_r));
-        ax = (sig / p.sigma_iso).clamp(Vec3::splat(1e-3), Vec3::splat(p.max_scale));
+        ax = (sig / (sig.x * sig.y * sig.z).max(1e-30).powf(1.0 / 3.0)).clamp(Vec3::splat(1e-3), Vec3::splat(p.max_scale));
     }
     let rr = p.particle_radius;
     let inv = Vec3::ONE / (ax * ax * rr * rr);

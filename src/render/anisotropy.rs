@@ -24,12 +24,11 @@ pub struct AnisoUniform {
     pub particle_radius: f32,
     pub lambda: f32,
     pub k_r: f32,
-    pub sigma_iso: f32,
     pub k_n: f32,
     pub max_scale: f32,
     pub n_eps: u32,
     pub num_particles: u32,
-    pub _pad: [u32; 3],
+    pub _pad: [u32; 4],
 }
 
 /// The grid (cell edge, m; cells per axis) for a domain and neighbour radius.
@@ -119,12 +118,11 @@ impl Anisotropy {
             particle_radius: p.particle_radius,
             lambda: p.lambda,
             k_r: p.k_r,
-            sigma_iso: p.sigma_iso,
             k_n: p.k_n,
             max_scale: p.max_scale,
             n_eps: p.n_eps,
             num_particles: n,
-            _pad: [0; 3],
+            _pad: [0; 4],
         }
     }
 

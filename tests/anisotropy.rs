@@ -142,18 +142,6 @@ fn flat_fraction(anisotropic: bool, degrees: f32) -> (f64, usize) {
     let (sim, view) = sim_for(&ctx, &s, Some(&pos));
     let r = render(&ctx, &sim, &view, w, h);
     let n = r.read_target(&ctx, FluidTarget::Normals).unwrap();
-    if anisotropic && std::env::var("ANISO_DEBUG").is_ok() {
-        let e = r.read_ellipsoids(&ctx, pos.len()).unwrap().unwrap();
-        let mut tilts: Vec<f32> = Vec::new();
-        for el in e.iter().filter(|el| el.centre[1] > 0.16 && el.centre[0] > 0.3 && el.centre[0] < 0.7 && el.centre[2] > 0.3 && el.centre[2] < 0.7) {
-            let (ev, v) = tidal::cpu::anisotropy::eigen(el.matrix());
-            let k = (0..3).max_by(|&a, &b| ev[a].total_cmp(&ev[b])).unwrap();
-            tilts.push(v.col(k).y.abs().acos().to_degrees());
-            if tilts.len() < 5 { println!("{:?} axes {:?} nb {}", el.centre, el.axes(), el.neighbours()); }
-        }
-        tilts.sort_by(|a, b| a.total_cmp(b));
-        println!("top ellipsoids {} tilt median {} p90 {}", tilts.len(), tilts[tilts.len() / 2], tilts[tilts.len() * 9 / 10]);
-    }
     // The top face's pixels: between the back and front top edges, inside its middle x range.
     let px = |p: [f32; 3]| {
         let c = view.camera.proj(w as f32 / h as f32) * view.camera.view() * glam::Vec4::new(p[0], p[1], p[2], 1.0);
@@ -177,9 +165,6 @@ fn flat_fraction(anisotropic: bool, degrees: f32) -> (f64, usize) {
                 continue;
             }
             total += 1;
-            if std::env::var("ANISO_DEBUG").is_ok() && x == (x0 + x1) as usize / 2 && y % 4 == 0 {
-                println!("row {y}: n {:.3} {:.3} {:.3}", q[0], q[1], q[2]);
-            }
             if q[1] >= cos5 {
                 within += 1;
             }

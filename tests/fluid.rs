@@ -62,7 +62,7 @@ const FRONT: &str = "[camera]\nposition = [0.5, 0.5, 2.0]\ntarget = [0.5, 0.5, 0
 #[test]
 fn depth_pass_background_far_and_sphere_centre_nearest() {
     let ctx = ctx();
-    let s = scene(([0.4, 0.4, 0.4], [0.6, 0.6, 0.6]), 0.05, "depth", &format!("particle_scale = 4.0\n{FRONT}"));
+    let s = scene(([0.4, 0.4, 0.4], [0.6, 0.6, 0.6]), 0.05, "depth", &format!("particle_scale = 4.0\nanisotropic = false\n{FRONT}"));
     let (sim, view) = sim_for(&ctx, &s, Some(&[[0.5, 0.5, 0.5]]));
     let (r, img) = render(&ctx, &sim, &view, 128, 128);
     let d = r.read_target(&ctx, FluidTarget::RawDepth).unwrap();

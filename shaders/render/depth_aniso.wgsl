@@ -1,7 +1,7 @@
 // Fluid depth pass with anisotropic particles (Yu and Turk 2013): like render/depth, but every
-// particle's ellipsoid (render/ellipsoid) writes the linear depth where the pixel's ray enters
+// particle's ellipsoid (common/ellipsoid) writes the linear depth where the pixel's ray enters
 // it, as inverted f32 bits by atomicMax (the nearest surface wins whatever the order).
-#import render/ellipsoid
+#import common/ellipsoid
 
 @group(0) @binding(3) var<storage, read_write> depth_key: array<atomic<u32>>;
 @group(0) @binding(4) var depth_out: texture_storage_2d<r32float, write>;

@@ -1,8 +1,8 @@
 // Fluid thickness pass with anisotropic particles (Yu and Turk 2013): like render/thickness,
-// but every ellipsoid (render/ellipsoid) adds the length of the view ray's path through it,
+// but every ellipsoid (common/ellipsoid) adds the length of the view ray's path through it,
 // scaled by the lattice volume over the ellipsoid's volume, as fixed-point micrometres by
 // atomicAdd (integer sums: deterministic).
-#import render/ellipsoid
+#import common/ellipsoid
 #import common/fluid
 
 @group(0) @binding(3) var<storage, read_write> thick_key: array<atomic<u32>>;

@@ -31,6 +31,7 @@ pub const FILES: &[ShaderFile] = shader_files![
     "common/splat",
     "common/fluid",
     "common/post",
+    "common/ellipsoid",
     "sim/cells",
     "sim/sort",
     "sim/scan",
@@ -50,7 +51,6 @@ pub const FILES: &[ShaderFile] = shader_files![
     "render/fluid_normals",
     "render/shade",
     "render/anisotropy",
-    "render/ellipsoid",
     "render/depth_aniso",
     "render/thickness_aniso",
 ];

@@ -196,8 +196,8 @@ mod tests {
     fn jacobi_diagonalises() {
         let a = Mat3::from_cols(Vec3::new(4.0, 1.0, 0.5), Vec3::new(1.0, 3.0, 0.2), Vec3::new(0.5, 0.2, 1.0));
         let (ev, v) = eigen(a);
-        for k in 0..3 {
-            let r = a * v.col(k) - ev[k] * v.col(k);
+        for (k, l) in ev.iter().enumerate() {
+            let r = a * v.col(k) - *l * v.col(k);
             assert!(r.length() < 1e-5, "{r}");
         }
     }

@@ -31,6 +31,7 @@ pub const FILES: &[ShaderFile] = shader_files![
     "common/splat",
     "common/fluid",
     "common/post",
+    "common/ellipsoid",
     "sim/cells",
     "sim/sort",
     "sim/scan",
@@ -50,6 +51,9 @@ pub const FILES: &[ShaderFile] = shader_files![
     "render/curvature_flow",
     "render/fluid_normals",
     "render/shade",
+    "render/anisotropy",
+    "render/depth_aniso",
+    "render/thickness_aniso",
 ];
 
 /// Default workgroup size of the per-particle and per-cell kernels.

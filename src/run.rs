@@ -427,6 +427,16 @@ fn step_line(setup: &SimSetup) -> String {
     }
 }
 
+/// Logs what the run starts with: a compressibility warning (also returned, for the summary),
+/// the memory estimate and the time step.
+fn announce(events: &Sender<Event>, scene: &Scene, setup: &SimSetup, memory: &str) -> Option<String> {
+    let warning = crate::collapse::compressibility_warning(scene, setup.params.dt, setup.params.h);
+    for line in warning.iter().cloned().chain([memory.to_string(), step_line(setup)]) {
+        let _ = events.send(Event::Log(line));
+    }
+    warning
+}
+
 /// Runs the job to the end (or until `Stop`), sending events; returns the summary.
 pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, commands: &Receiver<Command>) -> Result<Summary> {
     let start = Instant::now();
@@ -438,36 +448,12 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
     let view = frame_view(scene, setup.spacing)?;
     let frames = job.plan.len();
     let _ = events.send(Event::Started(run_info(ctx, scene, &setup, pass_dir.clone())));
-    let warning = crate::collapse::compressibility_warning(scene, setup.params.dt, setup.params.h);
-    if let Some(w) = &warning {
-        let _ = events.send(Event::Log(w.clone()));
-    }
-    let _ = events.send(Event::Log(memory.line()));
-    let _ = events.send(Event::Log(step_line(&setup)));
+    let warning = announce(events, scene, &setup, &memory.line());
     let outputs = &mut job.outputs;
     let ck_dir = checkpoint::dir_for(scene);
     let simulating = matches!(job.plan.source, FrameSource::Simulate);
     let use_ck = simulating && job.checkpoints.enabled() && outputs.has_folders();
-    // A cache run never steps, so it needs no CPU hashing.
-    let hashing = if simulating { scene.simulation.hashing } else { Hashing::Gpu };
-    let started = (|| {
-        let mut driver = FrameDriver::new(ctx, &setup, view, scene.render.width, scene.render.height, hashing)?;
-        let mut first = 0;
-        if job.resume {
-            if !simulating {
-                return Err(TidalError::Usage("--resume continues a simulation; a --from cache run has nothing to resume".into()));
-            }
-            first = resume(ctx, scene, &mut driver, outputs, events)?;
-        }
-        let first_frame = if job.resume { first } else { job.plan.range.start };
-        outputs.begin(&RunStart { scene, first_frame, frames: scene.output.frames, adapter: &ctx.info.name })?;
-        if !job.resume && simulating && outputs.has_folders() {
-            // A fresh run of the scene starts over: older checkpoints are not of its frames.
-            // (Only under the run folder's lock, which a video-only run does not take.)
-            checkpoint::clear(&ck_dir)?;
-        }
-        Ok((driver, first))
-    })();
+    let started = open_driver(ctx, scene, &job.plan, job.resume, &setup, view, outputs, events, &ck_dir);
     let (driver, first) = match started {
         Ok(d) => d,
         Err(e) => {
@@ -531,6 +517,42 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
         notes,
         step,
     })
+}
+
+/// Opens the frame driver (CPU hashing only when the run simulates), restores the checkpoint of
+/// a `--resume`, begins every output, and clears the older checkpoints of a fresh run; returns
+/// the driver and the first frame to simulate.
+#[allow(clippy::too_many_arguments)]
+fn open_driver<'c>(
+    ctx: &'c GpuContext,
+    scene: &Scene,
+    plan: &FramePlan,
+    resuming: bool,
+    setup: &SimSetup,
+    view: FrameView,
+    outputs: &mut Outputs,
+    events: &Sender<Event>,
+    ck_dir: &Path,
+) -> Result<(FrameDriver<'c>, u32)> {
+    let simulating = matches!(plan.source, FrameSource::Simulate);
+    // A cache run never steps, so it needs no CPU hashing.
+    let hashing = if simulating { scene.simulation.hashing } else { Hashing::Gpu };
+    let mut driver = FrameDriver::new(ctx, setup, view, scene.render.width, scene.render.height, hashing)?;
+    let mut first = 0;
+    if resuming {
+        if !simulating {
+            return Err(TidalError::Usage("--resume continues a simulation; a --from cache run has nothing to resume".into()));
+        }
+        first = resume(ctx, scene, &mut driver, outputs, events)?;
+    }
+    let first_frame = if resuming { first } else { plan.range.start };
+    outputs.begin(&RunStart { scene, first_frame, frames: scene.output.frames, adapter: &ctx.info.name })?;
+    if !resuming && simulating && outputs.has_folders() {
+        // A fresh run of the scene starts over: older checkpoints are not of its frames.
+        // (Only under the run folder's lock, which a video-only run does not take.)
+        checkpoint::clear(ck_dir)?;
+    }
+    Ok((driver, first))
 }
 
 /// `--resume`: restores the newest checkpoint whose earlier frames are on disk in every output

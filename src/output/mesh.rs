@@ -74,9 +74,12 @@ pub fn reconstruct(pos: &[[f32; 3]], s: &MeshSettings) -> Result<SurfaceMesh> {
     }
     let particles: Vec<Vector3<f32>> = pos.par_iter().map(v3).collect();
     let params = parameters(s);
-    let mut recon = splashsurf_lib::reconstruct_surface::<i64, f32>(&particles, &params)
+    let recon = splashsurf_lib::reconstruct_surface::<i64, f32>(&particles, &params)
         .map_err(|e| TidalError::Other(format!("surface reconstruction of {} particles failed: {e:#}", pos.len())))?;
-    let mut mesh = std::mem::take(&mut recon.mesh);
+    // splashsurf stitches its subdomains' meshes in the order its threads finish: put the
+    // vertices and triangles in a canonical order first, so that cleanup and smoothing (whose
+    // sums follow that order) give the same bits on every run.
+    let mut mesh = reordered(&recon.mesh);
     let connectivity = if s.cfg.cleanup {
         splashsurf_lib::postprocessing::marching_cubes_cleanup(&mut mesh, &recon.grid, None, 5, false)
     } else {
@@ -150,15 +153,41 @@ fn surface_count(h: f32) -> f32 {
 /// The mesh with its vertices sorted by position (bit patterns of x, y, z) and its triangles,
 /// each rotated to start at its smallest index, sorted; normals from the smoothed geometry.
 fn canonical(mesh: &TriMesh3d<f32>) -> SurfaceMesh {
+    let mesh = reordered(mesh);
+    SurfaceMesh {
+        vertices: mesh.vertices.iter().map(|&v| v.into()).collect(),
+        normals: vertex_normals(&mesh).iter().map(|&n| n.into()).collect(),
+        triangles: mesh.triangles.iter().map(|t| t.map(|i| i as u32)).collect(),
+    }
+}
+
+/// Unit vertex normals: the sum of the area-weighted normals of the triangles around each vertex,
+/// added in triangle order (splashsurf's own accumulates in thread order, so its bits vary).
+fn vertex_normals(mesh: &TriMesh3d<f32>) -> Vec<Vector3<f32>> {
+    let mut sum = vec![Vector3::zeros(); mesh.vertices.len()];
+    for t in &mesh.triangles {
+        let [a, b, c] = t.map(|i| mesh.vertices[i]);
+        let n = (b - a).cross(&(c - a));
+        for &i in t {
+            sum[i] += n;
+        }
+    }
+    sum.into_iter().map(|n| n.try_normalize(0.0).unwrap_or_else(Vector3::zeros)).collect()
+}
+
+/// `mesh` with its vertices sorted by position (bit patterns) and its triangles, each rotated
+/// to start at its smallest index, sorted: an order that does not depend on how the mesh was
+/// assembled. Vertices at the same position keep their relative order, so they must not occur
+/// (marching cubes puts at most one vertex on each grid edge).
+fn reordered(mesh: &TriMesh3d<f32>) -> TriMesh3d<f32> {
     let key = |v: &Vector3<f32>| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
     let mut order: Vec<usize> = (0..mesh.vertices.len()).collect();
     order.par_sort_by_key(|&i| key(&mesh.vertices[i]));
-    let mut new_index = vec![0u32; order.len()];
+    let mut new_index = vec![0usize; order.len()];
     for (n, &i) in order.iter().enumerate() {
-        new_index[i] = n as u32;
+        new_index[i] = n;
     }
-    let normals = mesh.par_vertex_normals();
-    let mut triangles: Vec<[u32; 3]> = mesh
+    let mut triangles: Vec<[usize; 3]> = mesh
         .triangles
         .iter()
         .map(|t| {
@@ -173,11 +202,7 @@ fn canonical(mesh: &TriMesh3d<f32>) -> SurfaceMesh {
         })
         .collect();
     triangles.par_sort_unstable();
-    SurfaceMesh {
-        vertices: order.iter().map(|&i| mesh.vertices[i].into()).collect(),
-        normals: order.iter().map(|&i| normals[i].into_inner().into()).collect(),
-        triangles,
-    }
+    TriMesh3d { vertices: order.iter().map(|&i| mesh.vertices[i]).collect(), triangles }
 }
 
 impl SurfaceMesh {

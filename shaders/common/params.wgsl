@@ -25,6 +25,18 @@ struct Params {
     artificial_viscosity: f32,
     _pad1: f32,
     _pad2: f32,
+    solver: u32,
+    st_model: u32,
+    no_slip: u32,
+    num_boundary: u32,
+    cubic_k: f32,
+    cubic_l: f32,
+    max_density_error: f32,
+    max_divergence_error: f32,
+    min_iterations: u32,
+    max_iterations: u32,
+    div_neighbours: u32,
+    _pad4: u32,
 }
 
 @group(0) @binding(0) var<uniform> params: Params;

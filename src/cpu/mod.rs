@@ -4,6 +4,8 @@
 //! results do not depend on the thread count.
 
 pub mod cells;
+pub mod cubic;
+pub mod dfsph;
 pub mod density;
 pub mod energy;
 pub mod forces;
@@ -15,7 +17,7 @@ pub mod sort;
 
 use rayon::prelude::*;
 
-use crate::gpu::types::{SimParams, WALL_TABLE_LEN};
+use crate::gpu::types::{SimParams, SOLVER_DFSPH, WALL_TABLE_LEN};
 
 /// Flag bit: a non-finite density or pressure.
 pub const FLAG_DENSITY: u32 = 1;
@@ -109,6 +111,29 @@ pub struct CpuSim {
     pub normal: Vec<[f32; 4]>,
     /// OR of the stages' non-finite flags (`FLAG_*`) since construction.
     pub flags: u32,
+    /// DFSPH: the boundary particles (empty for WCSPH).
+    pub boundary: dfsph::Boundary,
+    /// DFSPH warm starts, same order as `pos`: the last step's summed kappa of the
+    /// constant-density solve (p / rho0, m^2/s^2) and of the divergence solve.
+    pub kappa: Vec<f32>,
+    pub kappa_v: Vec<f32>,
+    /// DFSPH solver statistics since the last `take_stats`.
+    pub stats: SolverTotals,
+}
+
+/// DFSPH iterations and errors summed over the substeps since the last `CpuSim::take_stats`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SolverTotals {
+    /// Substeps counted.
+    pub steps: u32,
+    /// Iterations of the constant-density and divergence solves, summed and largest.
+    pub pressure_iterations: u32,
+    pub divergence_iterations: u32,
+    pub pressure_max: u32,
+    pub divergence_max: u32,
+    /// The last substep's final average density error and divergence error.
+    pub density_error: f32,
+    pub divergence_error: f32,
 }
 
 /// Outputs of stages 1-5 for the current state.
@@ -135,7 +160,22 @@ impl CpuSim {
             dens: vec![[0.0; 2]; n],
             normal: vec![[0.0; 4]; n],
             flags: 0,
+            boundary: dfsph::Boundary::default(),
+            kappa: vec![0.0; n],
+            kappa_v: vec![0.0; n],
+            stats: SolverTotals::default(),
         }
+    }
+
+    /// Sets DFSPH's boundary particles (position, face bits in w; `SimSetup::boundary`).
+    pub fn with_boundary(mut self, bpos: &[[f32; 4]]) -> Self {
+        self.boundary = dfsph::Boundary::new(&self.params, bpos);
+        self
+    }
+
+    /// The statistics since the last call, and resets them.
+    pub fn take_stats(&mut self) -> SolverTotals {
+        std::mem::take(&mut self.stats)
     }
 
     /// The time step of the next substep (s); stages take it as an argument.
@@ -148,7 +188,14 @@ impl CpuSim {
         let keys = cells::cells(p, &self.pos);
         let sorted = sort::sort(p, &keys, &self.pos, &self.vel, &self.id);
         let ranges = ranges::ranges(p, &sorted.count, &sorted.offset);
-        let (dens, f1) = density::density_checked(p, &self.table, &sorted.pos_s, &ranges);
+        let (dens, f1) = if p.solver == SOLVER_DFSPH {
+            // DFSPH: the cubic density; the pressure is the last step's rho0 kappa.
+            let (fa, f) = dfsph::factor::factor(p, &sorted.pos_s, &ranges, &self.boundary);
+            let d = fa.iter().zip(&sorted.perm).map(|(d, &k)| [d[0], p.rest_density * self.kappa[k as usize]]).collect();
+            (d, f)
+        } else {
+            density::density_checked(p, &self.table, &sorted.pos_s, &ranges)
+        };
         let (normal, f2) = normals::normals_checked(p, &self.table, &sorted.pos_s, &dens, &ranges);
         Analysed { sorted, ranges, dens, normal, flags: f1 | f2 }
     }
@@ -161,6 +208,9 @@ impl CpuSim {
 
     /// `step`, reporting each stage's wall time (stage name, ms) to `t`.
     pub fn step_timed(&mut self, t: &mut dyn FnMut(&'static str, f64)) {
+        if self.params.solver == SOLVER_DFSPH {
+            return self.step_dfsph(t);
+        }
         let p = &self.params;
         let mut clock = std::time::Instant::now();
         let mut lap = |name: &'static str| {
@@ -193,10 +243,68 @@ impl CpuSim {
         self.flags |= a.flags | f3 | f4;
     }
 
+    /// One DFSPH substep (`cpu::dfsph`): cells, sort, ranges, factor, normals (the renderer's
+    /// classes), divergence, nonpressure, pressure, integrate.
+    fn step_dfsph(&mut self, t: &mut dyn FnMut(&'static str, f64)) {
+        let p = &self.params;
+        let dt = self.dt();
+        let mut clock = std::time::Instant::now();
+        let mut lap = |name: &'static str| {
+            let now = std::time::Instant::now();
+            t(name, (now - clock).as_secs_f64() * 1e3);
+            clock = now;
+        };
+        let keys = cells::cells(p, &self.pos);
+        lap("cells");
+        let s = sort::sort(p, &keys, &self.pos, &self.vel, &self.id);
+        let kappa: Vec<f32> = s.perm.iter().map(|&k| self.kappa[k as usize]).collect();
+        let kappa_v: Vec<f32> = s.perm.iter().map(|&k| self.kappa_v[k as usize]).collect();
+        lap("sort");
+        let r = ranges::ranges(p, &s.count, &s.offset);
+        lap("ranges");
+        let bnd = &self.boundary;
+        let (fa, f1) = dfsph::factor::factor(p, &s.pos_s, &r, bnd);
+        lap("factor");
+        let (normal, f2) = normals::normals_checked(p, &self.table, &s.pos_s, &fa, &r);
+        lap("normals");
+        let (vel, kappa_v, div) = dfsph::divergence::divergence_solve(p, dt, &s.pos_s, &r, bnd, &fa, &kappa_v, s.vel_s.clone());
+        lap("divergence");
+        let stn = if p.st_model == crate::gpu::types::ST_AKINCI {
+            dfsph::nonpressure::st_normals(p, &s.pos_s, &r, &fa)
+        } else {
+            Vec::new()
+        };
+        let (vel, f3) = dfsph::nonpressure::nonpressure(p, dt, &s.pos_s, &vel, &r, bnd, &fa, &stn);
+        lap("nonpressure");
+        let (vel, kappa, pre) = dfsph::pressure::pressure_solve(p, dt, &s.pos_s, &r, bnd, &fa, &kappa, vel);
+        lap("pressure");
+        let zero = vec![[0.0f32; 4]; vel.len()];
+        let (next, f4) = integrate::integrate_checked(p, &s.pos_s, &vel, &zero, &s.id_s);
+        lap("integrate");
+        self.dens = fa.iter().zip(&kappa).map(|(d, k)| [d[0], p.rest_density * k]).collect();
+        self.pos = next.pos;
+        self.vel = next.vel;
+        self.id = next.id;
+        self.normal = normal;
+        self.kappa = kappa;
+        self.kappa_v = kappa_v;
+        self.flags |= f1 | f2 | f3 | f4;
+        let st = &mut self.stats;
+        st.steps += 1;
+        st.pressure_iterations += pre.iterations;
+        st.divergence_iterations += div.iterations;
+        st.pressure_max = st.pressure_max.max(pre.iterations);
+        st.divergence_max = st.divergence_max.max(div.iterations);
+        st.density_error = pre.error;
+        st.divergence_error = div.error;
+    }
+
     /// Stages cells to normals without integration; pos, vel, id, dens and normal are then all
     /// in sorted order (the state the renderer sees).
     pub fn analyse(&mut self) {
         let a = self.run_to_normals();
+        self.kappa = a.sorted.perm.iter().map(|&k| self.kappa[k as usize]).collect();
+        self.kappa_v = a.sorted.perm.iter().map(|&k| self.kappa_v[k as usize]).collect();
         self.pos = a.sorted.pos_s;
         self.vel = a.sorted.vel_s;
         self.id = a.sorted.id_s;

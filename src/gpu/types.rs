@@ -89,9 +89,42 @@ gpu_struct! {
         pub artificial_viscosity: f32,
         pub _pad1: f32,
         pub _pad2: f32,
+        /// The solver: `SOLVER_WCSPH` (0) or `SOLVER_DFSPH` (1).
+        pub solver: u32,
+        /// DFSPH surface tension: `ST_NONE` (0) or `ST_AKINCI` (2) (WCSPH uses `surface_tension` of eq. 5).
+        pub st_model: u32,
+        /// DFSPH: OR of `sim::boundary::FACE_BITS` of the walls whose boundary particles enter the viscosity (no-slip).
+        pub no_slip: u32,
+        /// DFSPH: number of boundary particles.
+        pub num_boundary: u32,
+        /// Cubic spline normalisations k = 8 / (pi h^3) and l = 48 / (pi h^3), 1/m^3.
+        pub cubic_k: f32,
+        pub cubic_l: f32,
+        /// DFSPH: average density error at which the constant-density solve stops (dimensionless).
+        pub max_density_error: f32,
+        /// DFSPH: average density change per substep at which the divergence solve stops (dimensionless).
+        pub max_divergence_error: f32,
+        /// DFSPH: iteration bounds of each solve.
+        pub min_iterations: u32,
+        pub max_iterations: u32,
+        /// DFSPH: fewest neighbours (fluid and boundary, self excluded) of a particle whose
+        /// divergence the divergence solve corrects (fewer: a free-surface particle, left alone).
+        pub div_neighbours: u32,
+        pub _pad4: u32,
     }
 }
-const _: () = assert!(std::mem::size_of::<SimParams>() == 144);
+const _: () = assert!(std::mem::size_of::<SimParams>() == 192);
+
+/// `SimParams::solver` of the paper's WCSPH step.
+pub const SOLVER_WCSPH: u32 = 0;
+/// `SimParams::solver` of DFSPH.
+pub const SOLVER_DFSPH: u32 = 1;
+/// `SimParams::st_model`: no surface tension.
+pub const ST_NONE: u32 = 0;
+/// `SimParams::st_model`: the paper's eq. (5) (WCSPH).
+pub const ST_PAPER: u32 = 1;
+/// `SimParams::st_model`: Akinci et al. 2013 (DFSPH).
+pub const ST_AKINCI: u32 = 2;
 
 gpu_struct! {
     /// One level of the sort's prefix sum: its element count.

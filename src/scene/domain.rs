@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::check::{fmt_f32, Checked, Section, AXES};
-use super::Scene;
+use super::{Scene, Slip};
 
 /// The simulation box, m.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -13,6 +13,9 @@ pub struct Domain {
     pub min: [f32; 3],
     /// Upper corner, m.
     pub max: [f32; 3],
+    /// Velocity condition of all six walls for the DFSPH viscosity (boundary particles).
+    #[serde(default)]
+    pub slip: Slip,
 }
 
 impl Domain {

@@ -37,6 +37,7 @@ macro_rules! names {
 }
 
 names!(Hashing: "hashing mode", Backend: "backend", Pass: "pass", Smoothing: "smoothing", ExportFormat: "particle export format");
+names!(Solver: "solver", SurfaceTensionModel: "surface tension model", Slip: "slip condition");
 
 /// Neighbour-search (hashing) mode.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -112,4 +113,47 @@ pub enum ExportFormat {
     Ply,
     /// Legacy VTK 4.2, binary (big-endian), unstructured grid of vertices.
     Vtk,
+}
+
+/// The pressure solver (`simulation.solver`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Display, EnumString, IntoStaticStr, VariantArray, EnumCount)]
+#[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case", parse_err_ty = TidalError, parse_err_fn = Solver::parse_error)]
+pub enum Solver {
+    /// Divergence-free SPH (Bender and Koschier 2015/2017) with boundary particles.
+    #[default]
+    Dfsph,
+    /// The paper's weakly compressible step with its continuum walls.
+    Wcsph,
+}
+
+/// The surface-tension model (`material.surface_tension_model`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Display, EnumString, IntoStaticStr, VariantArray, EnumCount)]
+#[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case", parse_err_ty = TidalError, parse_err_fn = SurfaceTensionModel::parse_error)]
+pub enum SurfaceTensionModel {
+    /// The solver's own default: `paper` for WCSPH, `akinci2013` for DFSPH.
+    #[default]
+    Auto,
+    /// The paper's eq. (5).
+    Paper,
+    /// Akinci et al. 2013: cohesion kernel plus curvature from h-scaled normals.
+    Akinci2013,
+    /// No surface tension.
+    None,
+}
+
+/// The velocity condition of the walls (`domain.slip`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Display, EnumString, IntoStaticStr, VariantArray, EnumCount)]
+#[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case", parse_err_ty = TidalError, parse_err_fn = Slip::parse_error)]
+pub enum Slip {
+    /// The boundary particles enter the viscosity term at the wall's velocity.
+    #[default]
+    NoSlip,
+    /// The boundary particles are left out of the viscosity term.
+    FreeSlip,
 }

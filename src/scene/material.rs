@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 use smart_default::SmartDefault;
 
 use super::check::{fmt_approx, fmt_f32, invalid, Checked, Section};
-use super::Scene;
+use super::{Scene, SurfaceTensionModel};
 
 /// `[material]`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, SmartDefault)]
@@ -13,12 +13,16 @@ pub struct Material {
     /// rho0, kg/m^3.
     #[default = 1000.0]
     pub rest_density: f32,
-    /// Kinematic viscosity nu, m^2/s.
-    #[default = 0.002]
+    /// Kinematic viscosity nu, m^2/s (water: 1e-6).
+    #[default = 1e-6]
     pub viscosity: f32,
-    /// K of the paper's eq. (5), m/s^2.
+    /// The surface-tension coefficient of `surface_tension_model`: K of the paper's eq. (5), m/s^2,
+    /// or gamma of Akinci et al. 2013 (m/s^2 in the curvature term; the cohesion term is
+    /// gamma m_j C(r), C in 1/m^3).
     #[default = 0.5]
     pub surface_tension: f32,
+    /// `auto` (the solver's own: `paper` for WCSPH, `akinci2013` for DFSPH), `paper`, `akinci2013` or `none`.
+    pub surface_tension_model: SurfaceTensionModel,
     /// Beer-Lambert absorption per colour channel (linear RGB), 1/m (fluid pass).
     #[default([8.0, 3.0, 1.2])]
     pub absorption: [f32; 3],

@@ -29,7 +29,7 @@ use toml::{Table, Value};
 
 pub use camera::CameraCfg;
 pub use domain::Domain;
-pub use enums::{Backend, ExportFormat, Hashing, Pass, Smoothing};
+pub use enums::{Backend, ExportFormat, Hashing, Pass, Slip, Smoothing, Solver, SurfaceTensionModel};
 pub use fluid::FluidBlock;
 pub use material::Material;
 pub use output::OutputCfg;
@@ -361,9 +361,20 @@ impl Scene {
         Grid::new(self.domain.min, self.domain.max, self.smoothing_radius() / cells_per_h as f32)
     }
 
-    /// (substep length s, substeps per frame) from `sim::setup::time_step`.
+    /// (substep length s, substeps per frame) from `sim::setup::time_step` (WCSPH) or
+    /// `sim::setup::dfsph_time_step` (DFSPH).
     pub fn time_step(&self) -> (f32, u32) {
         let sim = &self.simulation;
+        if sim.solver == Solver::Dfsph {
+            return crate::sim::setup::dfsph_time_step(
+                self.smoothing_radius(),
+                sim.cfl,
+                self.material.viscosity,
+                sim.dt_max,
+                self.output.fps,
+                self.speed_bound(),
+            );
+        }
         crate::sim::setup::time_step(
             self.smoothing_radius(),
             sim.speed_of_sound,
@@ -372,6 +383,16 @@ impl Scene {
             sim.dt_max,
             self.output.fps,
         )
+    }
+
+    /// An upper bound on any particle's speed while the energy does not grow (m/s):
+    /// `sqrt(v0^2 + 2 sum_a |g_a| extent_a)`, the fastest initial speed plus the free fall across
+    /// the domain along gravity. DFSPH's fixed substep is a CFL condition on it.
+    pub fn speed_bound(&self) -> f32 {
+        let v0 = self.fluid.iter().map(|b| b.velocity.iter().map(|v| f64::from(*v) * f64::from(*v)).sum::<f64>()).fold(0.0f64, f64::max);
+        let e = self.domain.extent();
+        let fall: f64 = (0..3).map(|a| f64::from(self.simulation.gravity[a].abs()) * f64::from(e[a])).sum();
+        (v0 + 2.0 * fall).sqrt() as f32
     }
 
     /// Initial positions (m) and velocities (m/s): lattice points of every block in file order,

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use smart_default::SmartDefault;
 
 use super::check::{fmt3, fmt_approx, fmt_count, fmt_f32, fmt_magnitude, invalid, Checked, Section, AXES};
-use super::{sample, Backend, Hashing, Scene, MAX_CELLS, MAX_PARTICLES, MAX_SUBSTEPS};
+use super::{sample, Backend, Hashing, Scene, Solver, MAX_CELLS, MAX_PARTICLES, MAX_SUBSTEPS};
 
 /// `[simulation]`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, SmartDefault)]
@@ -46,6 +46,21 @@ pub struct SimulationCfg {
     pub hashing: Hashing,
     /// Where the step runs: `auto`, `gpu` or `cpu`.
     pub backend: Backend,
+    /// The pressure solver: `dfsph` (incompressible, boundary particles) or `wcsph` (the paper's).
+    pub solver: Solver,
+    /// DFSPH: average density error (rho - rho0) / rho0 at which the constant-density solve stops.
+    #[default = 0.001]
+    pub max_density_error: f32,
+    /// DFSPH: average density change over one substep, dt (D rho / Dt) / rho0, at which the
+    /// divergence-free solve stops.
+    #[default = 0.001]
+    pub max_divergence_error: f32,
+    /// DFSPH: fewest iterations of each solve.
+    #[default = 2]
+    pub min_iterations: u32,
+    /// DFSPH: most iterations of each solve.
+    #[default = 100]
+    pub max_iterations: u32,
     /// Grid cells per smoothing radius: 1 (cells of edge h, the paper's eq. 3) or 2 (edge h/2:
     /// 125 smaller cells searched, fewer candidates beyond h). Results are the same.
     #[default = 1]
@@ -86,6 +101,17 @@ impl SimulationCfg {
         c.range("dt_max", self.dt_max, 0.0, 1.0, true)?;
         c.range("restitution", self.restitution, 0.0, 1.0, false)?;
         c.range("artificial_viscosity", self.artificial_viscosity, 0.0, 1.0, false)?;
+        c.range("max_density_error", self.max_density_error, 1e-6, 0.1, false)?;
+        c.range("max_divergence_error", self.max_divergence_error, 1e-6, 0.1, false)?;
+        if !(1..=1000).contains(&self.max_iterations) {
+            return Err(c.err("max_iterations", format!("{} is out of range; allowed: 1..=1000", self.max_iterations)));
+        }
+        if self.min_iterations > self.max_iterations {
+            return Err(c.err(
+                "min_iterations",
+                format!("{} is larger than simulation.max_iterations = {}; allowed: 0..=max_iterations", self.min_iterations, self.max_iterations),
+            ));
+        }
         if !(1..=2).contains(&self.cells_per_h) {
             return Err(c.err("cells_per_h", format!("{} is out of range; allowed: 1 or 2", self.cells_per_h)));
         }

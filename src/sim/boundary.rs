@@ -66,3 +66,30 @@ pub fn box_particles(min: [f32; 3], max: [f32; 3], s: f32, layers: u32) -> Vec<(
 pub fn layers_for(h: f32, s: f32) -> u32 {
     ((f64::from(h) / f64::from(s)) - 1e-6).ceil().max(1.0) as u32
 }
+
+/// Neighbours (self excluded, `r < h`) of a particle inside the cubic lattice of spacing `s`.
+pub fn lattice_neighbours(h: f32, s: f32) -> u32 {
+    let (hh, ss) = (f64::from(h), f64::from(s));
+    if !(hh > 0.0 && ss > 0.0 && hh / ss < 1.0e3) {
+        return 0;
+    }
+    let n = (hh / ss).ceil() as i64;
+    let mut count = 0u32;
+    for c in -n..=n {
+        for b in -n..=n {
+            for a in -n..=n {
+                let r2 = ss * ss * (a * a + b * b + c * c) as f64;
+                if r2 > 0.0 && r2 < hh * hh {
+                    count += 1;
+                }
+            }
+        }
+    }
+    count
+}
+
+/// The divergence solve's neighbour threshold: 20 of the 26 lattice neighbours at h = 2 s
+/// (SPlisHSPlasH's rule), the same fraction of the lattice's count at other ratios.
+pub fn divergence_neighbours(h: f32, s: f32) -> u32 {
+    (lattice_neighbours(h, s) as u64 * 20 / 26) as u32
+}

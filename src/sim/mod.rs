@@ -2,6 +2,7 @@
 //! order (Figure 1): cells, sort, ranges, density, normals, forces, integrate. The particle
 //! buffers stay on the GPU; the renderer binds them directly.
 
+pub mod boundary;
 pub mod buffers;
 pub mod cells;
 pub mod density;
@@ -132,8 +133,10 @@ impl Simulation {
             Backend::Gpu => false,
             Backend::Auto => ctx.info.device_type == wgpu::DeviceType::Cpu,
         };
+        // DFSPH's GPU stages are not written yet: it runs on its CPU twins on every adapter.
+        let cpu = cpu || setup.params.solver == crate::gpu::types::SOLVER_DFSPH;
         let engine = if cpu {
-            let mut twin = CpuSim::new(setup.params, setup.pos.clone(), setup.vel.clone());
+            let mut twin = CpuSim::new(setup.params, setup.pos.clone(), setup.vel.clone()).with_boundary(&setup.boundary);
             twin.table = setup.table;
             Engine::Cpu(Box::new(twin))
         } else {

@@ -1,10 +1,11 @@
 //! Derives everything the simulation needs from a scene: smoothing radius, mass, grid, time
 //! step and substeps (docs/physics.md), and checks the sizes against the device's limits.
 
-use crate::cpu::kernel;
+use crate::cpu::{cubic, kernel};
 use crate::error::Result;
-use crate::gpu::types::{SimParams, WALL_TABLE_LEN};
-use crate::scene::{Backend, Hashing, Scene};
+use crate::gpu::types::{SimParams, SOLVER_DFSPH, SOLVER_WCSPH, ST_AKINCI, ST_NONE, WALL_TABLE_LEN};
+use crate::scene::{Backend, Hashing, Scene, Slip, Solver, SurfaceTensionModel};
+use crate::sim::boundary;
 
 #[derive(Clone, Debug)]
 pub struct SimSetup {
@@ -13,6 +14,9 @@ pub struct SimSetup {
     /// Initial positions (w = 1) and velocities (w = 0), m and m/s.
     pub pos: Vec<[f32; 4]>,
     pub vel: Vec<[f32; 4]>,
+    /// DFSPH's boundary particles (`sim::boundary::box_particles`): position (m) and, in w, the
+    /// OR of the `FACE_BITS` of the walls each lies beyond (exact in f32); empty for WCSPH.
+    pub boundary: Vec<[f32; 4]>,
     /// Substeps per frame; `params.dt * substeps` = 1 / fps.
     pub substeps: u32,
     /// Lattice spacing, m.
@@ -30,6 +34,23 @@ pub fn grid_dims(min: [f32; 3], max: [f32; 3], h: f32) -> [u32; 4] {
 /// Substep length and count for one frame (docs/physics.md, "Time step").
 pub fn time_step(h: f32, speed_of_sound: f32, cfl: f32, viscosity: f32, dt_max: f32, fps: f32) -> (f32, u32) {
     let mut dt = dt_max.min(cfl * h / speed_of_sound);
+    if viscosity > 0.0 {
+        dt = dt.min(0.125 * h * h / viscosity);
+    }
+    let frame = 1.0 / fps;
+    let substeps = ((frame / dt).ceil() as u32).max(1);
+    (frame / substeps as f32, substeps)
+}
+
+/// DFSPH's substep and count for one frame: `dt = min(dt_max, cfl (h / 2) / v_bound,
+/// 0.125 h^2 / viscosity)` (h / 2 is the spacing at the default smoothing ratio: the CFL
+/// condition of Bender and Koschier 2017 on the particle diameter), `v_bound` from
+/// `Scene::speed_bound`; the frame is then split into equal substeps as in `time_step`.
+pub fn dfsph_time_step(h: f32, cfl: f32, viscosity: f32, dt_max: f32, fps: f32, v_bound: f32) -> (f32, u32) {
+    let mut dt = dt_max;
+    if v_bound > 0.0 {
+        dt = dt.min(cfl * 0.5 * h / v_bound);
+    }
     if viscosity > 0.0 {
         dt = dt.min(0.125 * h * h / viscosity);
     }
@@ -81,9 +102,26 @@ impl SimSetup {
         }
         let sim = &scene.simulation;
         let mat = &scene.material;
-        let (dt, substeps) = time_step(h, sim.speed_of_sound, sim.cfl, mat.viscosity, sim.dt_max, scene.output.fps);
+        let (dt, substeps) = scene.time_step();
         let kc = kernel::kernel_consts(h);
-        let mass = kernel::lattice_mass(mat.rest_density, spacing, h);
+        let dfsph = sim.solver == Solver::Dfsph;
+        // Each solver's density kernel gives the lattice its rest density exactly.
+        let mass = if dfsph { cubic::lattice_mass(mat.rest_density, spacing, h) } else { kernel::lattice_mass(mat.rest_density, spacing, h) };
+        let (cubic_k, cubic_l) = cubic::cubic_consts(h);
+        let boundary: Vec<[f32; 4]> = if dfsph {
+            let (lo, hi) = (scene.domain.min, scene.domain.max);
+            boundary::box_particles(lo, hi, spacing, boundary::layers_for(h, spacing))
+                .into_iter()
+                .map(|(x, f)| [x[0], x[1], x[2], f as f32])
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let st_model = match (sim.solver, mat.surface_tension_model) {
+            (_, SurfaceTensionModel::None) => ST_NONE,
+            (Solver::Dfsph, _) => ST_AKINCI,
+            (Solver::Wcsph, _) => crate::gpu::types::ST_PAPER,
+        };
         let sampled = scene.sample();
         let n = sampled.pos.len() as u32;
         let params = SimParams {
@@ -96,7 +134,8 @@ impl SimSetup {
             rest_density: mat.rest_density,
             stiffness: sim.speed_of_sound * sim.speed_of_sound,
             viscosity: mat.viscosity,
-            surface_tension: mat.surface_tension,
+            // WCSPH without surface tension is eq. (5) with K = 0.
+            surface_tension: if st_model == ST_NONE { 0.0 } else { mat.surface_tension },
             dt,
             num_particles: n,
             surface_threshold: scene.render.surface_threshold,
@@ -104,6 +143,8 @@ impl SimSetup {
             poly6: kc.poly6,
             spiky_grad: kc.spiky_grad,
             visc_lap: kc.visc_lap,
+            // DFSPH's walls are its boundary particles; it reads `walls` only in the normals
+            // stage (the renderer's surface classes), where the continuum wall term stays.
             walls: sim.walls as u32,
             cell_size,
             cell_reach: cells_per_h,
@@ -111,12 +152,25 @@ impl SimSetup {
             artificial_viscosity: sim.artificial_viscosity * sim.speed_of_sound * h,
             _pad1: 0.0,
             _pad2: 0.0,
+            solver: if dfsph { SOLVER_DFSPH } else { SOLVER_WCSPH },
+            st_model,
+            no_slip: if scene.domain.slip == Slip::NoSlip { 63 } else { 0 },
+            num_boundary: boundary.len() as u32,
+            cubic_k,
+            cubic_l,
+            max_density_error: sim.max_density_error,
+            max_divergence_error: sim.max_divergence_error,
+            min_iterations: sim.min_iterations,
+            max_iterations: sim.max_iterations,
+            div_neighbours: boundary::divergence_neighbours(h, spacing),
+            _pad4: 0,
         };
         Ok(SimSetup {
             params,
             table: kernel::wall_table(&params),
             pos: sampled.pos.iter().map(|p| [p[0], p[1], p[2], 1.0]).collect(),
             vel: sampled.vel.iter().map(|v| [v[0], v[1], v[2], 0.0]).collect(),
+            boundary,
             substeps,
             spacing,
             // The CPU hashing hands cell ids to the GPU stages, so it needs them.

@@ -96,13 +96,14 @@ pub fn params(c: &Config, n: usize) -> (SimParams, [[f32; 4]; WALL_TABLE_LEN], u
         artificial_viscosity: 0.0,
         _pad1: 0.0,
         _pad2: 0.0,
+        ..bytemuck::Zeroable::zeroed()
     };
     (p, kernel::wall_table(&p), substeps)
 }
 
 pub fn setup(c: &Config, pos: Vec<[f32; 4]>, vel: Vec<[f32; 4]>) -> SimSetup {
     let (params, table, substeps) = params(c, pos.len());
-    SimSetup { params, table, pos, vel, substeps, spacing: c.spacing, backend: tidal::scene::Backend::Gpu }
+    SimSetup { params, table, pos, vel, boundary: Vec::new(), substeps, spacing: c.spacing, backend: tidal::scene::Backend::Gpu }
 }
 
 /// A lattice block of particles at `spacing`, cell centres from `lo` to `hi`.
@@ -198,5 +199,6 @@ pub fn box_params(min: [f32; 3], max: [f32; 3], spacing: f32, ratio: f32, walls:
         artificial_viscosity: 0.0,
         _pad1: 0.0,
         _pad2: 0.0,
+        ..bytemuck::Zeroable::zeroed()
     }
 }

@@ -1,0 +1,186 @@
+//! CPU twins of the DFSPH stages (Bender and Koschier 2015/2017, Algorithm 1; the density-ratio
+//! form of SPlisHSPlasH), in the order `Simulation` runs them: cells, sort, ranges (shared with
+//! WCSPH), `factor` (density and the DFSPH factor alpha), `divergence` (the divergence-free
+//! solve), `nonpressure` (viscosity, surface tension, gravity into the predicted velocity),
+//! `pressure` (the constant-density solve), `integrate`. The walls are boundary particles
+//! (`sim::boundary`) binned once on the fluid's grid (`Boundary`).
+//!
+//! Every boundary particle has the fluid particle's mass and the volume `V_b = m / rho0`, the
+//! lattice's: Akinci's `psi_b = rho0 / sum_k W_bk` is exactly `m` for a boundary particle whose
+//! support lies inside the sampled solid (the solid is the fluid's lattice continued, and the
+//! lattice mass makes `sum_k m W_bk = rho0`), so a fluid particle at rest next to a wall has rest
+//! density. (Akinci's formula, evaluated on the outer layers, would count their missing outer
+//! neighbours as extra volume.)
+//!
+//! Each solve iteration's average error is summed by `reduce_sum` in the order the GPU's
+//! workgroup tree reduction uses, so the CPU and GPU stop after the same iteration.
+
+pub mod divergence;
+pub mod factor;
+pub mod nonpressure;
+pub mod pressure;
+
+use rayon::prelude::*;
+
+use crate::cpu::{cells, for_each_neighbour, ranges, sort, xyz};
+use crate::cpu::cubic;
+use crate::gpu::types::SimParams;
+
+/// Workgroup size of the DFSPH reductions (partial sums per workgroup).
+pub const REDUCE_WG: usize = 256;
+
+/// The static boundary particles, sorted by the fluid grid's cell key, and their cell ranges.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Boundary {
+    /// Positions (m) and face bits (w), sorted by cell (stable).
+    pub pos: Vec<[f32; 4]>,
+    /// Velocities (m/s; 0 for the domain walls).
+    pub vel: Vec<[f32; 4]>,
+    /// `[start, end)` of every grid cell in `pos`.
+    pub ranges: Vec<[u32; 2]>,
+}
+
+impl Boundary {
+    /// Bins `bpos` (position, face bits in w) into the fluid's grid: a point beyond a wall lands
+    /// in the clamped edge cell, which every fluid particle within h of it searches.
+    pub fn new(p: &SimParams, bpos: &[[f32; 4]]) -> Boundary {
+        let keys = cells::cells(p, bpos);
+        let zero = vec![[0.0f32; 4]; bpos.len()];
+        let ids: Vec<u32> = (0..bpos.len() as u32).collect();
+        let s = sort::sort(p, &keys, bpos, &zero, &ids);
+        let r = ranges::ranges(p, &s.count, &s.offset);
+        Boundary { pos: s.pos_s, vel: s.vel_s, ranges: r }
+    }
+
+    /// Calls `f(b, r_ib, r^2)` for every boundary particle within h of `xi`, in the fluid's order.
+    #[inline]
+    pub fn for_each(&self, p: &SimParams, xi: [f32; 3], f: impl FnMut(usize, [f32; 3], f32)) {
+        if self.pos.is_empty() {
+            return;
+        }
+        for_each_neighbour(p, &self.pos, &self.ranges, xi, f);
+    }
+}
+
+/// `grad W(r_ij)` of the cubic kernel, given `r_ij` and `r^2` (as the neighbour loop hands them).
+#[inline]
+pub fn grad_w(p: &SimParams, rij: [f32; 3], r2: f32) -> [f32; 3] {
+    let g = cubic::grad_factor(p.h, p.cubic_l, r2.sqrt());
+    [g * rij[0], g * rij[1], g * rij[2]]
+}
+
+#[inline]
+pub(crate) fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// Sum of `v` in the GPU reduction's order: each workgroup of `REDUCE_WG` slots sums its values
+/// by a tree (stride `REDUCE_WG / 2` down to 1, `s[t] += s[t + stride]`, zero past the end); one
+/// workgroup then loads partial `t`, `t + REDUCE_WG`, ... per thread in order, and sums those by
+/// the same tree.
+pub fn reduce_sum(v: &[f32]) -> f32 {
+    let tree = |s: &mut [f32; REDUCE_WG]| {
+        let mut stride = REDUCE_WG / 2;
+        while stride > 0 {
+            for t in 0..stride {
+                s[t] += s[t + stride];
+            }
+            stride /= 2;
+        }
+        s[0]
+    };
+    let partials: Vec<f32> = v
+        .par_chunks(REDUCE_WG)
+        .map(|c| {
+            let mut s = [0.0f32; REDUCE_WG];
+            s[..c.len()].copy_from_slice(c);
+            tree(&mut s)
+        })
+        .collect();
+    let mut s = [0.0f32; REDUCE_WG];
+    for (k, x) in partials.iter().enumerate() {
+        s[k % REDUCE_WG] += x;
+    }
+    tree(&mut s)
+}
+
+/// `v_i -= dt (sum_j V (k_i + k_j) grad W_ij + k_i sum_b V_b grad W_ib)`, V = m / rho0: the
+/// velocity update of both solves (pressure mirrored onto the boundary particles), in the
+/// neighbour order, fluid then boundary. Returns the new velocities.
+pub fn solve_update(
+    p: &SimParams,
+    dt: f32,
+    pos_s: &[[f32; 4]],
+    ranges: &[[u32; 2]],
+    bnd: &Boundary,
+    kappa: &[f32],
+    vel: &[[f32; 4]],
+) -> Vec<[f32; 4]> {
+    let vol = p.mass / p.rest_density;
+    (0..pos_s.len())
+        .into_par_iter()
+        .map(|i| {
+            let xi = xyz(pos_s[i]);
+            let ki = kappa[i];
+            let mut d = [0.0f32; 3];
+            for_each_neighbour(p, pos_s, ranges, xi, |j, rij, r2| {
+                if j == i {
+                    return;
+                }
+                let g = grad_w(p, rij, r2);
+                let c = vol * (ki + kappa[j]);
+                for a in 0..3 {
+                    d[a] += c * g[a];
+                }
+            });
+            let mut db = [0.0f32; 3];
+            bnd.for_each(p, xi, |_, rib, r2| {
+                let g = grad_w(p, rib, r2);
+                for a in 0..3 {
+                    db[a] += vol * g[a];
+                }
+            });
+            let mut v = vel[i];
+            for a in 0..3 {
+                v[a] -= dt * (d[a] + ki * db[a]);
+            }
+            v
+        })
+        .collect()
+}
+
+/// `sum_j V (v_i - v_j) . grad W_ij + sum_b V_b (v_i - v_b) . grad W_ib` (1/s): the rate of
+/// change of rho_i / rho0 under the velocities `vel`, and the number of neighbours (fluid and
+/// boundary, self excluded).
+pub(crate) fn density_rate(p: &SimParams, pos_s: &[[f32; 4]], ranges: &[[u32; 2]], bnd: &Boundary, vel: &[[f32; 4]], i: usize) -> (f32, u32) {
+    let vol = p.mass / p.rest_density;
+    let xi = xyz(pos_s[i]);
+    let vi = xyz(vel[i]);
+    let mut rate = 0.0f32;
+    let mut count = 0u32;
+    for_each_neighbour(p, pos_s, ranges, xi, |j, rij, r2| {
+        if j == i {
+            return;
+        }
+        let g = grad_w(p, rij, r2);
+        let vj = vel[j];
+        rate += vol * dot([vi[0] - vj[0], vi[1] - vj[1], vi[2] - vj[2]], g);
+        count += 1;
+    });
+    let mut rb = 0.0f32;
+    bnd.for_each(p, xi, |b, rib, r2| {
+        let g = grad_w(p, rib, r2);
+        let vb = bnd.vel[b];
+        rb += vol * dot([vi[0] - vb[0], vi[1] - vb[1], vi[2] - vb[2]], g);
+        count += 1;
+    });
+    (rate + rb, count)
+}
+
+/// What one solve did: iterations run (velocity updates after the warm start) and the final
+/// average error.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SolveResult {
+    pub iterations: u32,
+    pub error: f32,
+}

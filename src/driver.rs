@@ -48,6 +48,8 @@ pub struct FrameResult {
     /// From the start of this frame's submit to its results, ms.
     pub wall_ms: f64,
     pub hybrid: Option<HybridTiming>,
+    /// DFSPH's iterations and errors over this frame's substeps.
+    pub solver: Option<crate::progress::SolverStats>,
 }
 
 struct InFlight {
@@ -62,6 +64,7 @@ struct InFlight {
     start: Instant,
     render_submit: Instant,
     hybrid: Option<HybridTiming>,
+    solver: Option<crate::progress::SolverStats>,
 }
 
 pub struct FrameDriver<'c> {
@@ -175,6 +178,7 @@ impl<'c> FrameDriver<'c> {
             start,
             render_submit,
             hybrid,
+            solver: self.sim.take_solver_stats(),
         };
         let sync = hybrid.is_some() || self.hashing.probing(req.frame);
         let mut out = Vec::new();
@@ -226,7 +230,7 @@ impl<'c> FrameDriver<'c> {
         }
         // Flags are sticky: the first frame that reports them names the steps since the last clean frame.
         self.sim.flags_error(flags.first().copied().unwrap_or(0), p.frame, p.first_step)?;
-        Ok(FrameResult { frame: p.frame, image, state, timings, first_step: p.first_step, steps: p.steps, wall_ms, hybrid: p.hybrid })
+        Ok(FrameResult { frame: p.frame, image, state, timings, first_step: p.first_step, steps: p.steps, wall_ms, hybrid: p.hybrid, solver: p.solver })
     }
 }
 

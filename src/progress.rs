@@ -164,6 +164,38 @@ pub struct Health {
     pub spray: u32,
 }
 
+/// DFSPH solver statistics of one frame (all its substeps).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct SolverStats {
+    /// Substeps of the frame.
+    pub substeps: u32,
+    /// Iterations of the constant-density (pressure) and divergence-free solves: mean per
+    /// substep and largest.
+    pub pressure_iterations_mean: f32,
+    pub pressure_iterations_max: u32,
+    pub divergence_iterations_mean: f32,
+    pub divergence_iterations_max: u32,
+    /// Final average density error (rho* - rho0) / rho0 and divergence error (dt D rho / Dt / rho0)
+    /// of the frame's last substep.
+    pub density_error: f32,
+    pub divergence_error: f32,
+}
+
+impl SolverStats {
+    /// One line for logs and the summary.
+    pub fn line(&self) -> String {
+        format!(
+            "dfsph: pressure {:.1} iterations/substep (max {}), density error {:.3}%; divergence {:.1} (max {}), error {:.3}%",
+            self.pressure_iterations_mean,
+            self.pressure_iterations_max,
+            self.density_error * 100.0,
+            self.divergence_iterations_mean,
+            self.divergence_iterations_max,
+            self.divergence_error * 100.0
+        )
+    }
+}
+
 /// Per-frame progress.
 #[derive(Clone, Debug, Default)]
 pub struct FrameStats {
@@ -179,6 +211,8 @@ pub struct FrameStats {
     pub timings: Vec<StageTiming>,
     /// Present when the frame's particle data was read back (not every frame).
     pub health: Option<Health>,
+    /// DFSPH's iterations and errors of this frame (None for WCSPH).
+    pub solver: Option<SolverStats>,
 }
 
 /// A small RGBA8 copy of a frame for previews.

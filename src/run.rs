@@ -95,6 +95,46 @@ pub fn preview(image: &Image, max: u32) -> Preview {
     Preview { width: w, height: h, rgba }
 }
 
+/// DFSPH's iterations and errors summed over the frames of a run.
+#[derive(Default)]
+struct SolverRun {
+    frames: u32,
+    substeps: u64,
+    pressure: f64,
+    divergence: f64,
+    last: Option<crate::progress::SolverStats>,
+    pressure_max: u32,
+    divergence_max: u32,
+}
+
+impl SolverRun {
+    fn add(&mut self, s: &crate::progress::SolverStats) {
+        self.frames += 1;
+        self.substeps += u64::from(s.substeps);
+        self.pressure += f64::from(s.pressure_iterations_mean) * f64::from(s.substeps);
+        self.divergence += f64::from(s.divergence_iterations_mean) * f64::from(s.substeps);
+        self.pressure_max = self.pressure_max.max(s.pressure_iterations_max);
+        self.divergence_max = self.divergence_max.max(s.divergence_iterations_max);
+        self.last = Some(*s);
+    }
+
+    /// The summary's line: the run's mean iterations per substep, largest, and the last errors.
+    fn note(&self) -> Option<String> {
+        let last = self.last?;
+        let n = self.substeps.max(1) as f64;
+        let run = crate::progress::SolverStats {
+            substeps: self.substeps.min(u64::from(u32::MAX)) as u32,
+            pressure_iterations_mean: (self.pressure / n) as f32,
+            pressure_iterations_max: self.pressure_max,
+            divergence_iterations_mean: (self.divergence / n) as f32,
+            divergence_iterations_max: self.divergence_max,
+            density_error: last.density_error,
+            divergence_error: last.divergence_error,
+        };
+        Some(format!("{} (over {} substeps; errors of the last)", run.line(), self.substeps))
+    }
+}
+
 /// A run in progress: the driver, the outputs and what the summary needs.
 struct Running<'a, 'c> {
     scene: &'a Scene,
@@ -105,6 +145,8 @@ struct Running<'a, 'c> {
     start: Instant,
     stats: StageStats,
     last_health: Option<Instant>,
+    /// DFSPH's statistics over the run (the summary's solver line).
+    solver: SolverRun,
     notes_sent: usize,
     written: u32,
 }
@@ -134,7 +176,10 @@ impl Running<'_, '_> {
             Some(state) if self.outputs.wants_particles(f) => Some(particle_frame(state, f, sim_time)),
             _ => None,
         };
-        let info = FrameInfo { frame: f, time: sim_time };
+        let info = FrameInfo { frame: f, time: sim_time, solver: r.solver };
+        if let Some(s) = r.solver {
+            self.solver.add(&s);
+        }
         self.outputs.frame(&FrameData { info: &info, image: &image, particles: particles.as_ref() })?;
         for t in self.outputs.take_timings() {
             timings.add(&t.name, t.ms, t.clock);
@@ -155,6 +200,7 @@ impl Running<'_, '_> {
             elapsed: self.start.elapsed(),
             timings: timings.0,
             health,
+            solver: r.solver,
         }));
         Ok(())
     }
@@ -251,10 +297,12 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
         stats: StageStats::default(),
         last_health: None,
         notes_sent: 0,
+        solver: SolverRun::default(),
         written: 0,
     };
     let result = r.frames(commands, setup.substeps);
     let mut notes = r.driver.hashing.notes.clone();
+    notes.extend(r.solver.note());
     notes.extend(r.driver.hashing.overlap_note());
     let (written, stats) = (r.written, std::mem::take(&mut r.stats));
     // Finish every output even after an error, so frames already written stay whole.

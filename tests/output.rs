@@ -193,7 +193,7 @@ impl Caches {
     }
     fn write(&mut self, f: &ParticleFrame) -> tidal::error::Result<()> {
         let image = test_image(2, 2, 0);
-        let info = FrameInfo { frame: f.frame, time: f.time };
+        let info = FrameInfo { frame: f.frame, time: f.time, solver: None };
         let data = FrameData { info: &info, image: &image, particles: Some(f) };
         self.0.iter_mut().try_for_each(|c| c.frame(&data))
     }

@@ -66,6 +66,7 @@ fn stats(frame: u32, elapsed_ms: u64) -> FrameStats {
             surface: 1200,
             spray: 7,
         }),
+        solver: None,
     }
 }
 

@@ -36,7 +36,7 @@ struct Params {
     min_iterations: u32,
     max_iterations: u32,
     div_neighbours: u32,
-    _pad4: u32,
+    xsph: f32,
 }
 
 @group(0) @binding(0) var<uniform> params: Params;

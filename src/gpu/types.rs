@@ -110,7 +110,8 @@ gpu_struct! {
         /// DFSPH: fewest neighbours (fluid and boundary, self excluded) of a particle whose
         /// divergence the divergence solve corrects (fewer: a free-surface particle, left alone).
         pub div_neighbours: u32,
-        pub _pad4: u32,
+        /// DFSPH: XSPH velocity smoothing epsilon per substep (dimensionless, 0 = off).
+        pub xsph: f32,
     }
 }
 const _: () = assert!(std::mem::size_of::<SimParams>() == 192);

@@ -63,6 +63,9 @@ pub struct FrameInfo {
     pub frame: u32,
     /// Simulated time, s.
     pub time: f64,
+    /// DFSPH's iterations and errors over the substeps that led to this frame (absent for WCSPH).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub solver: Option<crate::progress::SolverStats>,
 }
 
 /// What every output is told once, before the first frame.

@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 use smart_default::SmartDefault;
 
 use super::check::{fmt_approx, fmt_f32, invalid, Checked, Section};
-use super::{Scene, SurfaceTensionModel};
+use super::{Scene, Solver, SurfaceTensionModel};
 
 /// `[material]`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, SmartDefault)]
@@ -32,8 +32,23 @@ pub struct Material {
 }
 
 impl Material {
-    pub(crate) fn validate(&self, _scene: &Scene) -> Checked {
+    pub(crate) fn validate(&self, scene: &Scene) -> Checked {
         let c = Section { prefix: "material" };
+        let solver = scene.simulation.solver;
+        match (self.surface_tension_model, solver) {
+            (SurfaceTensionModel::Paper, Solver::Dfsph) | (SurfaceTensionModel::Akinci2013, Solver::Wcsph) => {
+                return Err(c.err(
+                    "surface_tension_model",
+                    format!(
+                        "{:?} is not available with simulation.solver = {:?}; allowed: auto, none and {}",
+                        self.surface_tension_model.as_str(),
+                        solver.as_str(),
+                        if solver == Solver::Dfsph { "akinci2013" } else { "paper" }
+                    ),
+                ))
+            }
+            _ => {}
+        }
         // rho^2 and c^2 rho enter the pressure force in 32-bit floats.
         c.range("rest_density", self.rest_density, 1e-3, 1e6, false)?;
         c.non_negative("viscosity", self.viscosity)?;

@@ -61,6 +61,10 @@ pub struct SimulationCfg {
     /// DFSPH: most iterations of each solve.
     #[default = 100]
     pub max_iterations: u32,
+    /// DFSPH's numerical damping: XSPH velocity smoothing (Monaghan 1989) epsilon per substep,
+    /// `v_i += eps sum_j (m / rho_j) (v_j - v_i) W_ij` (dimensionless; 0 = off).
+    #[default = 0.05]
+    pub xsph: f32,
     /// Grid cells per smoothing radius: 1 (cells of edge h, the paper's eq. 3) or 2 (edge h/2:
     /// 125 smaller cells searched, fewer candidates beyond h). Results are the same.
     #[default = 1]
@@ -101,6 +105,7 @@ impl SimulationCfg {
         c.range("dt_max", self.dt_max, 0.0, 1.0, true)?;
         c.range("restitution", self.restitution, 0.0, 1.0, false)?;
         c.range("artificial_viscosity", self.artificial_viscosity, 0.0, 1.0, false)?;
+        c.range("xsph", self.xsph, 0.0, 1.0, false)?;
         c.range("max_density_error", self.max_density_error, 1e-6, 0.1, false)?;
         c.range("max_divergence_error", self.max_divergence_error, 1e-6, 0.1, false)?;
         if !(1..=1000).contains(&self.max_iterations) {

@@ -158,6 +158,27 @@ impl Simulation {
         Ok(sim)
     }
 
+    /// DFSPH's statistics since the last call (the CPU twin's solves), or None for WCSPH.
+    pub fn take_solver_stats(&mut self) -> Option<crate::progress::SolverStats> {
+        let Engine::Cpu(twin) = &mut self.engine else {
+            return None;
+        };
+        if twin.params.solver != crate::gpu::types::SOLVER_DFSPH {
+            return None;
+        }
+        let t = twin.take_stats();
+        let n = t.steps.max(1) as f32;
+        Some(crate::progress::SolverStats {
+            substeps: t.steps,
+            pressure_iterations_mean: t.pressure_iterations as f32 / n,
+            pressure_iterations_max: t.pressure_max,
+            divergence_iterations_mean: t.divergence_iterations as f32 / n,
+            divergence_iterations_max: t.divergence_max,
+            density_error: t.density_error,
+            divergence_error: t.divergence_error,
+        })
+    }
+
     /// Whether the steps run on the CPU twins.
     pub fn on_cpu(&self) -> bool {
         matches!(self.engine, Engine::Cpu(_))

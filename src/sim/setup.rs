@@ -163,7 +163,7 @@ impl SimSetup {
             min_iterations: sim.min_iterations,
             max_iterations: sim.max_iterations,
             div_neighbours: boundary::divergence_neighbours(h, spacing),
-            _pad4: 0,
+            xsph: sim.xsph,
         };
         Ok(SimSetup {
             params,

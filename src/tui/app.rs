@@ -40,6 +40,8 @@ pub struct App {
     pub frame_ms: VecDeque<u64>,
     /// The latest health report (not every frame carries one).
     pub health: Option<Health>,
+    /// DFSPH's iterations and errors of the latest frame.
+    pub solver: Option<crate::progress::SolverStats>,
     pub preview: Option<Preview>,
     pub logs: VecDeque<String>,
     pub paused: bool,
@@ -87,6 +89,9 @@ impl App {
                 self.stages.record(&stats.timings);
                 if let Some(h) = &stats.health {
                     self.health = Some(h.clone());
+                }
+                if stats.solver.is_some() {
+                    self.solver = stats.solver;
                 }
                 self.progress_at = self.now;
                 self.last = Some(stats);

@@ -55,7 +55,8 @@ pub fn draw(frame: &mut Frame, app: &App) {
     );
     frame.render_widget(share_chart(&app.stages), left[1]);
 
-    let right = Layout::vertical([Constraint::Min(4), Constraint::Length(7)]).split(middle[1]);
+    let solver_rows = if app.solver.is_some() { 4 } else { 0 };
+    let right = Layout::vertical([Constraint::Min(4), Constraint::Length(7), Constraint::Length(solver_rows)]).split(middle[1]);
     let title = match &app.preview {
         Some(p) => format!(" preview {}x{} ", p.width, p.height),
         None => " preview ".to_string(),
@@ -71,6 +72,9 @@ pub fn draw(frame: &mut Frame, app: &App) {
         inner,
     );
     frame.render_widget(health_panel(app.health.as_ref()), right[1]);
+    if let Some(s) = &app.solver {
+        frame.render_widget(solver_panel(s), right[2]);
+    }
 
     let bottom =
         Layout::horizontal([Constraint::Percentage(40), Constraint::Percentage(60)]).split(rows[4]);
@@ -355,6 +359,26 @@ pub fn health_panel(health: Option<&Health>) -> Paragraph<'static> {
         ]),
     ];
     Paragraph::new(lines).block(block)
+}
+
+/// DFSPH's solver block: iterations per substep and final errors of the latest frame.
+pub fn solver_panel(s: &crate::progress::SolverStats) -> Paragraph<'static> {
+    let label = Style::default().fg(Color::DarkGray);
+    let lines = vec![
+        Line::from(vec![
+            Span::styled("pressure iters ", label),
+            Span::raw(format!("{:.1} (max {})", s.pressure_iterations_mean, s.pressure_iterations_max)),
+            Span::styled("  density err ", label),
+            Span::raw(format!("{:.3}%", s.density_error * 100.0)),
+        ]),
+        Line::from(vec![
+            Span::styled("divergence iters ", label),
+            Span::raw(format!("{:.1} (max {})", s.divergence_iterations_mean, s.divergence_iterations_max)),
+            Span::styled("  err ", label),
+            Span::raw(format!("{:.3}%", s.divergence_error * 100.0)),
+        ]),
+    ];
+    Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(" dfsph "))
 }
 
 fn log_panel(app: &App, rows: usize) -> Paragraph<'static> {

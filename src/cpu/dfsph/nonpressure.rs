@@ -6,6 +6,9 @@
 //! + sum_b V (v_i - v_b) . x_ib / (r^2 + 0.01 h^2) grad W_ib)`, the boundary sum over no-slip
 //! walls only (`no_slip` face bits).
 //!
+//! XSPH (Monaghan 1989, the numerical damping `simulation.xsph`): `v_i += eps sum_j (m / rho_j)
+//! (v_j - v_i) W_ij`, so `v* = (v + eps x) + dt a`.
+//!
 //! Surface tension (Akinci et al. 2013, `st_model = ST_AKINCI`): normals
 //! `n_i = h sum_j (m / rho_j) grad W_ij` (first pass), then
 //! `a_st = -gamma sum_{j != i} K_ij (m C(r) x_ij / r + (n_i - n_j))`, `K_ij = 2 rho0 / (rho_i + rho_j)`,
@@ -76,7 +79,7 @@ pub fn nonpressure(
         let vi = xyz(vel[i]);
         let rho_i = dens[i][0];
         let ni = stn.get(i).copied().unwrap_or([0.0; 4]);
-        let (mut av, mut ast) = ([0.0f32; 3], [0.0f32; 3]);
+        let (mut av, mut ast, mut ax) = ([0.0f32; 3], [0.0f32; 3], [0.0f32; 3]);
         for_each_neighbour(p, pos_s, ranges, xi, |j, rij, r2| {
             if j == i {
                 return;
@@ -84,6 +87,10 @@ pub fn nonpressure(
             let vj = vel[j];
             let g = grad_w(p, rij, r2);
             let rho_j = dens[j][0];
+            let wx = (p.mass / rho_j) * crate::cpu::cubic::w(p.h, p.cubic_k, r2.sqrt());
+            for a in 0..3 {
+                ax[a] += wx * (vj[a] - vi[a]);
+            }
             let c = (p.mass / rho_j) * dot([vi[0] - vj[0], vi[1] - vj[1], vi[2] - vj[2]], rij) / (r2 + eps);
             for a in 0..3 {
                 av[a] += c * g[a];
@@ -115,7 +122,7 @@ pub fn nonpressure(
         let mut out = [0.0f32; 4];
         for a in 0..3 {
             let acc = 10.0 * p.viscosity * (av[a] + ab[a]) - p.surface_tension * ast[a] + p.gravity[a];
-            out[a] = vi[a] + dt * acc;
+            out[a] = (vi[a] + p.xsph * ax[a]) + dt * acc;
         }
         (out[0].is_finite() && out[1].is_finite() && out[2].is_finite()).then_some(out)
     });

@@ -346,3 +346,86 @@ fn explore_pool() {
         println!("f {f} vmax {v:.4} at {:?} vel {:?} rho {:?}", t.pos[i], t.vel[i], t.dens[i]);
     }
 }
+
+/// Every boundary particle within h of a fluid point is found by the grid search (binned into
+/// the clamped edge cells), for both cell sizes, against a brute-force search; points sampled
+/// near every wall, edge and corner of a box whose extent is not a multiple of the cell.
+#[test]
+fn boundary_search_finds_every_neighbour() {
+    for cells_per_h in [1, 2] {
+        let text = format!(
+            "name = \"b\"\n[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [0.13, 0.07, 0.05]\n\
+             [[fluid]]\nmin = [0.0, 0.0, 0.0]\nmax = [0.13, 0.07, 0.05]\n[simulation]\nspacing = 0.01\ncells_per_h = {cells_per_h}\n"
+        );
+        let setup = setup_of(&text, &[]);
+        let t = twin(&setup);
+        let p = &t.params;
+        assert_eq!(t.boundary.pos.len(), setup.boundary.len());
+        let mut rng = 12345u64;
+        let mut next = || {
+            rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (rng >> 40) as f32 / (1u64 << 24) as f32
+        };
+        for _ in 0..2000 {
+            let x = [0, 1, 2].map(|a| p.domain_min[a] + next() * (p.domain_max[a] - p.domain_min[a]));
+            let mut found = Vec::new();
+            t.boundary.for_each(p, x, |b, _, _| found.push(b));
+            found.sort_unstable();
+            let brute: Vec<usize> = (0..t.boundary.pos.len())
+                .filter(|&b| {
+                    let q = t.boundary.pos[b];
+                    let r2 = (0..3).map(|a| (x[a] - q[a]) * (x[a] - q[a])).sum::<f32>();
+                    r2 < p.h * p.h
+                })
+                .collect();
+            assert_eq!(found, brute, "at {x:?} with cells_per_h = {cells_per_h}");
+        }
+    }
+}
+
+/// A fluid particle of a lattice that fills the box has rest density next to the walls, at the
+/// edges and at the corners: the boundary particles continue the lattice with the fluid's mass.
+#[test]
+fn boundary_gives_rest_density_at_walls() {
+    let text = "name = \"b\"\n[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [0.08, 0.08, 0.08]\n\
+                [[fluid]]\nmin = [0.0, 0.0, 0.0]\nmax = [0.08, 0.08, 0.08]\n[simulation]\nspacing = 0.01\n";
+    let mut t = twin(&setup_of(text, &[]));
+    t.analyse();
+    for (x, d) in t.pos.iter().zip(&t.dens) {
+        assert!((d[0] / 1000.0 - 1.0).abs() < 1e-5, "rho = {} at {x:?}", d[0]);
+    }
+}
+
+/// `reduce_sum` sums in the GPU's workgroup-tree order: exact on integers, and equal to the
+/// reference sum of its definition on random data.
+#[test]
+fn reduce_sum_order() {
+    use tidal::cpu::dfsph::{reduce_sum, REDUCE_WG};
+    let v: Vec<f32> = (0..1000).map(|i| i as f32).collect();
+    assert_eq!(reduce_sum(&v), 499500.0);
+    assert_eq!(reduce_sum(&[]), 0.0);
+    let v: Vec<f32> = (0..3001).map(|i| ((i * 7919) % 1000) as f32 * 1e-3 + 1e-7 * i as f32).collect();
+    let tree = |mut s: Vec<f32>| {
+        let mut stride = REDUCE_WG / 2;
+        while stride > 0 {
+            for t in 0..stride {
+                s[t] += s[t + stride];
+            }
+            stride /= 2;
+        }
+        s[0]
+    };
+    let partials: Vec<f32> = v
+        .chunks(REDUCE_WG)
+        .map(|c| {
+            let mut s = c.to_vec();
+            s.resize(REDUCE_WG, 0.0);
+            tree(s)
+        })
+        .collect();
+    let mut s = vec![0.0f32; REDUCE_WG];
+    for (k, x) in partials.iter().enumerate() {
+        s[k % REDUCE_WG] += x;
+    }
+    assert_eq!(reduce_sum(&v).to_bits(), tree(s).to_bits());
+}

@@ -28,7 +28,11 @@ pub fn column_scene(width: f32, nx: u32, nz: u32, overrides: &[String]) -> SimSe
         nz as f32 * s,
         nz as f32 * s
     );
-    let scene = Scene::from_toml_str(&text, "column", overrides).expect("column scene");
+    // These are WCSPH's energy tests: pin the solver and the paper's viscosity they were
+    // written at (the defaults are now DFSPH and water's 1e-6); `overrides` come after and win.
+    let mut all = vec!["simulation.solver=\"wcsph\"".to_string(), "material.viscosity=0.002".to_string()];
+    all.extend(overrides.iter().cloned());
+    let scene = Scene::from_toml_str(&text, "column", &all).expect("column scene");
     let setup = SimSetup::from_scene(&scene, u64::MAX).expect("column setup");
     assert_eq!(setup.pos.len() as u32, nx * nx * nz, "lattice count");
     setup

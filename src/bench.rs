@@ -78,6 +78,10 @@ pub struct SizeResult {
     /// Mean device time of the render passes, ms.
     pub render_gpu_ms: Option<f64>,
     pub stages: Vec<StageRow>,
+    /// DFSPH's iterations and errors over the measured frames (None for WCSPH): mean
+    /// iterations per substep, largest, and the last substep's errors.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub solver: Option<crate::progress::SolverStats>,
 }
 
 #[derive(Clone, Debug, Serialize, serde::Deserialize)]
@@ -117,6 +121,24 @@ pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32, m
     let mut driver = FrameDriver::new(ctx, &setup, view, width, height, hashing)?;
     let warmup = 3;
     let mut stats = StageStats::default();
+    let mut solver: Option<crate::progress::SolverStats> = None;
+    let mut add_solver = |s: Option<crate::progress::SolverStats>| {
+        let Some(s) = s else { return };
+        let t = solver.get_or_insert_with(Default::default);
+        let n0 = t.substeps as f32;
+        let n = n0 + s.substeps as f32;
+        if n > 0.0 {
+            t.pressure_iterations_mean = (t.pressure_iterations_mean * n0 + s.pressure_iterations_mean * s.substeps as f32) / n;
+            t.divergence_iterations_mean = (t.divergence_iterations_mean * n0 + s.divergence_iterations_mean * s.substeps as f32) / n;
+        }
+        t.substeps += s.substeps;
+        t.pressure_iterations_max = t.pressure_iterations_max.max(s.pressure_iterations_max);
+        t.divergence_iterations_max = t.divergence_iterations_max.max(s.divergence_iterations_max);
+        if s.substeps > 0 {
+            t.density_error = s.density_error;
+            t.divergence_error = s.divergence_error;
+        }
+    };
     let mut t0 = Instant::now();
     let total = warmup + frames;
     for f in 0..total {
@@ -129,18 +151,21 @@ pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32, m
         for r in driver.submit(req)? {
             if r.frame >= warmup {
                 stats.record(&r.timings.0);
+                add_solver(r.solver);
             }
         }
     }
     for r in driver.finish()? {
         stats.record(&r.timings.0);
+        add_solver(r.solver);
     }
     let wall = t0.elapsed().as_secs_f64() * 1e3;
     let nf = frames.max(1) as f64;
     // The frame's work: the step's stages (on the device, or the CPU twins on the host) and
     // the render passes (on the device); host bookkeeping rows (cpu-cells, readback) aside.
     let device_clock = driver.clock();
-    let sim_names: Vec<&str> = crate::sim::Stage::ALL.iter().map(|s| s.name()).collect();
+    let mut sim_names: Vec<&str> = crate::sim::Stage::ALL.iter().map(|s| s.name()).collect();
+    sim_names.extend(crate::sim::DFSPH_STAGES);
     let means = stats.means();
     let is_step = |t: &crate::progress::StageTiming| sim_names.contains(&t.name.as_str());
     let is_render = |t: &crate::progress::StageTiming| !is_step(t) && t.clock == device_clock;
@@ -166,6 +191,7 @@ pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32, m
         step_gpu_ms: have.then_some(step),
         render_gpu_ms: have.then_some(render),
         stages,
+        solver,
     })
 }
 
@@ -190,6 +216,11 @@ pub fn table(report: &BenchReport) -> String {
             f(r.step_gpu_ms),
             f(r.render_gpu_ms)
         ));
+    }
+    for r in report.results.iter().filter(|r| r.solver.is_some()) {
+        if let Some(sv) = &r.solver {
+            s.push_str(&format!("{:>10} {:>7} {}\n", r.particles, r.mode, sv.line()));
+        }
     }
     if report.what == "stages" {
         for r in &report.results {

@@ -337,6 +337,7 @@ fn fig9_report() -> BenchReport {
     for (i, n) in [16384u32, 65536, 262144, 1048576].into_iter().enumerate() {
         for (mode, fps) in [("gpu", 1600.0 - 400.0 * i as f64), ("hybrid", 1200.0 - 350.0 * i as f64)] {
             results.push(SizeResult {
+                solver: None,
                 particles: n,
                 mode: mode.into(),
                 frame_ms: 1e3 / fps,

@@ -55,6 +55,10 @@ impl Stage {
     }
 }
 
+/// The DFSPH step's stage names, in order (timing rows of the CPU twins, `cpu::dfsph`); cells,
+/// sort, ranges, normals and integrate are shared with WCSPH's `Stage`s.
+pub const DFSPH_STAGES: [&str; 9] = ["cells", "sort", "ranges", "factor", "normals", "divergence", "nonpressure", "pressure", "integrate"];
+
 /// Builds the `main` entry point of a stage's shader (`shaders/sim/<stage>.wgsl`), its
 /// bindings found by name in the simulation's buffers.
 pub(crate) fn stage_kernel(ctx: &GpuContext, stage: Stage, b: &Buffers) -> Result<Kernel> {

@@ -165,7 +165,7 @@ pub struct Health {
 }
 
 /// DFSPH solver statistics of one frame (all its substeps).
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SolverStats {
     /// Substeps of the frame.
     pub substeps: u32,

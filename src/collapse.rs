@@ -111,8 +111,12 @@ pub const MACH_WARNING: f32 = 0.3;
 /// A start-up warning when the scene's flow can outrun its speed of sound: the largest speed is
 /// estimated as the fastest block's initial speed plus free fall over the domain's extent along
 /// gravity, `sqrt(2 |g| H)`; `dt` (s) and `h` (m) give the particle CFL number it implies.
+/// WCSPH only: DFSPH has no speed of sound.
 pub fn compressibility_warning(scene: &crate::scene::Scene, dt: f32, h: f32) -> Option<String> {
     let sim = &scene.simulation;
+    if sim.solver != crate::scene::Solver::Wcsph {
+        return None;
+    }
     let g = sim.gravity;
     let gl = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
     let d = &scene.domain;

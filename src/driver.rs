@@ -59,6 +59,8 @@ pub struct FrameResult {
     pub hybrid: Option<HybridTiming>,
     /// The frame's time step statistics (None for a frame without substeps).
     pub step: Option<StepStats>,
+    /// DFSPH's iterations and errors over this frame's substeps.
+    pub solver: Option<crate::progress::SolverStats>,
 }
 
 struct InFlight {
@@ -75,6 +77,7 @@ struct InFlight {
     start: Instant,
     render_submit: Instant,
     hybrid: Option<HybridTiming>,
+    solver: Option<crate::progress::SolverStats>,
 }
 
 pub struct FrameDriver<'c> {
@@ -262,6 +265,7 @@ impl<'c> FrameDriver<'c> {
             start,
             render_submit,
             hybrid,
+            solver: self.sim.take_solver_stats(),
         };
         let sync = hybrid.is_some() || self.hashing.probing(req.frame);
         if let Some(p) = self.in_flight.replace(now) {
@@ -317,7 +321,7 @@ impl<'c> FrameDriver<'c> {
         }
         // Flags are sticky: the first frame that reports them names the steps since the last clean frame.
         self.sim.flags_error(flags.first().copied().unwrap_or(0), p.frame, p.first_step)?;
-        Ok(FrameResult { frame: p.frame, image, state, timings, first_step: p.first_step, steps: p.steps, wall_ms, hybrid: p.hybrid, step })
+        Ok(FrameResult { frame: p.frame, image, state, timings, first_step: p.first_step, steps: p.steps, wall_ms, hybrid: p.hybrid, step, solver: p.solver })
     }
 }
 

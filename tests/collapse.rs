@@ -28,7 +28,7 @@ fn render(scene: &str, out: &std::path::Path, extra: &[&str]) -> Output {
 #[test]
 fn a_crushed_fluid_stops_with_exit_1_naming_the_cause() {
     let out = tempfile::tempdir().unwrap();
-    let o = render("tiny", out.path(), &["--frames", "40", "--set", "simulation.speed_of_sound=0.1"]);
+    let o = render("tiny", out.path(), &["--frames", "40", "--set", "simulation.solver=\"wcsph\"", "--set", "simulation.speed_of_sound=0.1"]);
     let t = text(&o);
     assert_eq!(o.status.code(), Some(1), "{t}");
     for needle in ["the particles collapsed", "compressed far beyond the rest density", "occupancy", "simulation.speed_of_sound", "material.surface_tension"] {

@@ -49,11 +49,13 @@ fn the_worst_allowed_particle_count_under_a_memory_limit_is_a_clear_scene_error(
 fn many_substeps_per_frame_run_in_bounded_memory_with_progress_within_frames() {
     let out = tempfile::tempdir().unwrap();
     let dir = out.path().to_str().unwrap();
-    // 300 particles at 2 fps: about 420 substeps per frame, streamed in chunks of 32.
+    // 300 particles at 2 fps under WCSPH (its sound-speed bound): about 420 substeps per frame,
+    // streamed in chunks of 32.
     let Some(o) = limited(
         LIMIT,
         &[
             "render", "tiny", "--progress", "plain", "--frames", "2", "--out", dir, "--set", "simulation.particles=300", "--set", "output.fps=2",
+            "--set", "simulation.solver=\"wcsph\"",
         ],
     ) else {
         return;

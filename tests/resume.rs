@@ -171,7 +171,8 @@ fn sigterm_writes_a_checkpoint_and_resume_is_bit_identical() {
 #[test]
 fn gpu_backend_resume_restores_the_checkpointed_buffers() {
     let out = tempfile::tempdir().unwrap();
-    let args = ["render", "tiny", "--size", "32x32", "--frames", "6", "--set", "output.fps=120", "--set", "simulation.backend=gpu"];
+    let args = ["render", "tiny", "--size", "32x32", "--frames", "6", "--set", "output.fps=120", "--set", "simulation.backend=gpu",
+        "--set", "simulation.solver=\"wcsph\""];
     let mut cmd = tidal();
     cmd.args(args).args(["--progress", "plain", "--export", "ply", "--checkpoint-every", "3", "--out"]).arg(out.path());
     let o = run(cmd);

@@ -68,6 +68,7 @@ fn stats(frame: u32, elapsed_ms: u64) -> FrameStats {
             ..Default::default()
         }),
         step: None,
+        solver: None,
     }
 }
 

@@ -47,7 +47,7 @@ fn tui_in_tmux_shows_progress_and_quits_cleanly() {
         screen = capture();
         screen.contains("integrate") && screen.contains("frames") && screen.contains('▀')
     });
-    for stage in ["cells", "sort", "ranges", "density", "normals", "forces", "integrate", "spheres"] {
+    for stage in ["cells", "sort", "ranges", "factor", "normals", "divergence", "nonpressure", "pressure", "integrate", "spheres"] {
         assert!(screen.contains(stage), "stage {stage} on screen:\n{screen}");
     }
     assert!(screen.contains("/500"), "progress shows the frame count:\n{screen}");

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use smart_default::SmartDefault;
 
 use super::check::{fmt3, fmt_approx, fmt_count, fmt_f32, fmt_magnitude, invalid, Checked, Section, AXES};
-use super::{sample, Backend, Hashing, Scene, MAX_CELLS, MAX_PARTICLES, MAX_SUBSTEPS};
+use super::{sample, Backend, Hashing, Scene, Solver, MAX_CELLS, MAX_PARTICLES, MAX_SUBSTEPS};
 
 /// `[simulation]`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, SmartDefault)]
@@ -53,6 +53,25 @@ pub struct SimulationCfg {
     pub hashing: Hashing,
     /// Where the step runs: `auto`, `gpu` or `cpu`.
     pub backend: Backend,
+    /// The pressure solver: `dfsph` (incompressible, boundary particles) or `wcsph` (the paper's).
+    pub solver: Solver,
+    /// DFSPH: average density error (rho - rho0) / rho0 at which the constant-density solve stops.
+    #[default = 0.001]
+    pub max_density_error: f32,
+    /// DFSPH: average density change over one substep, dt (D rho / Dt) / rho0, at which the
+    /// divergence-free solve stops.
+    #[default = 0.001]
+    pub max_divergence_error: f32,
+    /// DFSPH: fewest iterations of each solve.
+    #[default = 2]
+    pub min_iterations: u32,
+    /// DFSPH: most iterations of each solve.
+    #[default = 100]
+    pub max_iterations: u32,
+    /// DFSPH's numerical damping: XSPH velocity smoothing (Monaghan 1989) epsilon per substep,
+    /// `v_i += eps sum_j (m / rho_j) (v_j - v_i) W_ij` (dimensionless; 0 = off).
+    #[default = 0.05]
+    pub xsph: f32,
     /// Grid cells per smoothing radius: 1 (cells of edge h, the paper's eq. 3) or 2 (edge h/2:
     /// 125 smaller cells searched, fewer candidates beyond h). Results are the same.
     #[default = 1]
@@ -94,6 +113,18 @@ impl SimulationCfg {
         c.range("dt_min", self.dt_min, 0.0, 1.0, true)?;
         c.range("restitution", self.restitution, 0.0, 1.0, false)?;
         c.range("artificial_viscosity", self.artificial_viscosity, 0.0, 1.0, false)?;
+        c.range("xsph", self.xsph, 0.0, 1.0, false)?;
+        c.range("max_density_error", self.max_density_error, 1e-6, 0.1, false)?;
+        c.range("max_divergence_error", self.max_divergence_error, 1e-6, 0.1, false)?;
+        if !(1..=1000).contains(&self.max_iterations) {
+            return Err(c.err("max_iterations", format!("{} is out of range; allowed: 1..=1000", self.max_iterations)));
+        }
+        if self.min_iterations > self.max_iterations {
+            return Err(c.err(
+                "min_iterations",
+                format!("{} is larger than simulation.max_iterations = {}; allowed: 0..=max_iterations", self.min_iterations, self.max_iterations),
+            ));
+        }
         if !(1..=2).contains(&self.cells_per_h) {
             return Err(c.err("cells_per_h", format!("{} is out of range; allowed: 1 or 2", self.cells_per_h)));
         }
@@ -284,8 +315,7 @@ pub fn worst_step(scene: &Scene) -> (f32, u32) {
     if !sim.adaptive {
         return scene.time_step();
     }
-    let cap = crate::sim::setup::dt_cap(scene.smoothing_radius(), sim.speed_of_sound, sim.cfl, scene.material.viscosity, sim.dt_max);
-    let dt = sim.dt_min.min(cap);
+    let dt = sim.dt_min.min(crate::sim::setup::scene_dt_cap(scene));
     (dt, crate::sim::setup::substeps_for(dt, scene.output.fps))
 }
 

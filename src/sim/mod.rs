@@ -4,6 +4,7 @@
 //! recorded past the frame's end cost nothing. The particle buffers stay on the GPU; the
 //! renderer binds them directly.
 
+pub mod boundary;
 pub mod buffers;
 pub mod cells;
 pub mod density;
@@ -60,6 +61,10 @@ impl Stage {
         }
     }
 }
+
+/// The DFSPH step's stage names, in order (timing rows of the CPU twins, `cpu::dfsph`); cells,
+/// sort, ranges, normals and integrate are shared with WCSPH's `Stage`s.
+pub const DFSPH_STAGES: [&str; 9] = ["cells", "sort", "ranges", "factor", "normals", "divergence", "nonpressure", "pressure", "integrate"];
 
 /// Builds the `main` entry point of a stage's shader (`shaders/sim/<stage>.wgsl`), its
 /// bindings found by name in the simulation's buffers.
@@ -149,8 +154,10 @@ impl Simulation {
             Backend::Gpu => false,
             Backend::Auto => ctx.info.device_type == wgpu::DeviceType::Cpu,
         };
+        // DFSPH's GPU stages are not written yet: it runs on its CPU twins on every adapter.
+        let cpu = cpu || setup.params.solver == crate::gpu::types::SOLVER_DFSPH;
         let engine = if cpu {
-            let mut twin = CpuSim::new(setup.params, setup.pos.clone(), setup.vel.clone());
+            let mut twin = CpuSim::new(setup.params, setup.pos.clone(), setup.vel.clone()).with_boundary(&setup.boundary);
             twin.table = setup.table;
             twin.step_cfg = step_cfg;
             Engine::Cpu(Box::new(twin))
@@ -176,6 +183,27 @@ impl Simulation {
         rec.submit();
         ctx.wait()?;
         Ok(sim)
+    }
+
+    /// DFSPH's statistics since the last call (the CPU twin's solves), or None for WCSPH.
+    pub fn take_solver_stats(&mut self) -> Option<crate::progress::SolverStats> {
+        let Engine::Cpu(twin) = &mut self.engine else {
+            return None;
+        };
+        if twin.params.solver != crate::gpu::types::SOLVER_DFSPH {
+            return None;
+        }
+        let t = twin.take_stats();
+        let n = t.steps.max(1) as f32;
+        Some(crate::progress::SolverStats {
+            substeps: t.steps,
+            pressure_iterations_mean: t.pressure_iterations as f32 / n,
+            pressure_iterations_max: t.pressure_max,
+            divergence_iterations_mean: t.divergence_iterations as f32 / n,
+            divergence_iterations_max: t.divergence_max,
+            density_error: t.density_error,
+            divergence_error: t.divergence_error,
+        })
     }
 
     /// Whether the steps run on the CPU twins.

@@ -1,10 +1,11 @@
 //! Derives everything the simulation needs from a scene: smoothing radius, mass, grid, time
 //! step and substeps (docs/physics.md), and checks the sizes against the device's limits.
 
-use crate::cpu::kernel;
+use crate::cpu::{cubic, kernel};
 use crate::error::Result;
-use crate::gpu::types::{SimParams, StepCfg, WALL_TABLE_LEN};
-use crate::scene::{Backend, Hashing, Scene};
+use crate::gpu::types::{SimParams, StepCfg, SOLVER_DFSPH, SOLVER_WCSPH, ST_AKINCI, ST_NONE, WALL_TABLE_LEN};
+use crate::scene::{Backend, Hashing, Scene, Slip, Solver, SurfaceTensionModel};
+use crate::sim::boundary;
 
 #[derive(Clone, Debug)]
 pub struct SimSetup {
@@ -13,6 +14,9 @@ pub struct SimSetup {
     /// Initial positions (w = 1) and velocities (w = 0), m and m/s.
     pub pos: Vec<[f32; 4]>,
     pub vel: Vec<[f32; 4]>,
+    /// DFSPH's boundary particles (`sim::boundary::box_particles`): position (m) and, in w, the
+    /// OR of the `FACE_BITS` of the walls each lies beyond (exact in f32); empty for WCSPH.
+    pub boundary: Vec<[f32; 4]>,
     /// Substeps per frame of the fixed plan; `params.dt * substeps` = 1 / fps. With the
     /// adaptive step, the fewest a frame can take (at `step.dt_cap`).
     pub substeps: u32,
@@ -53,14 +57,25 @@ pub fn time_step(h: f32, speed_of_sound: f32, cfl: f32, viscosity: f32, dt_max: 
     (frame / substeps as f32, substeps)
 }
 
+/// The state-free bound on a scene's substep, s: `dt_cap` for WCSPH; DFSPH has no speed of
+/// sound, so its bound is min(dt_max, 0.125 h^2 / viscosity) and the speeds set the rest.
+pub fn scene_dt_cap(scene: &Scene) -> f32 {
+    let (sim, h, nu) = (&scene.simulation, scene.smoothing_radius(), scene.material.viscosity);
+    match sim.solver {
+        Solver::Wcsph => dt_cap(h, sim.speed_of_sound, sim.cfl, nu, sim.dt_max),
+        Solver::Dfsph if nu > 0.0 => sim.dt_max.min(0.125 * h * h / nu),
+        Solver::Dfsph => sim.dt_max,
+    }
+}
+
 /// The substep plan of a (validated) scene: the fixed plan, or with `simulation.adaptive` the
-/// controller's bounds: dt in [min(dt_min, cap), cap] with cap = `dt_cap`.
+/// controller's bounds: dt in [min(dt_min, cap), cap] with cap = `scene_dt_cap`.
 pub fn step_plan(scene: &Scene, params: &SimParams, substeps: u32) -> StepCfg {
     let sim = &scene.simulation;
     let mut cfg = crate::sim::timestep::fixed_cfg(params, substeps);
     cfg.frame_len = 1.0 / scene.output.fps;
     if sim.adaptive {
-        let cap = dt_cap(params.h, sim.speed_of_sound, sim.cfl, scene.material.viscosity, sim.dt_max);
+        let cap = scene_dt_cap(scene);
         cfg.adaptive = 1;
         cfg.cfl = sim.cfl;
         cfg.dt_cap = cap;
@@ -68,6 +83,22 @@ pub fn step_plan(scene: &Scene, params: &SimParams, substeps: u32) -> StepCfg {
         cfg.gravity = sim.gravity.iter().map(|g| f64::from(*g) * f64::from(*g)).sum::<f64>().sqrt() as f32;
     }
     cfg
+}
+
+/// DFSPH's fixed plan (`simulation.adaptive = false`): `dt = min(dt_max, cfl (h / 2) / v_bound,
+/// 0.125 h^2 / viscosity)` (h / 2 is the spacing at the default smoothing ratio: the CFL
+/// condition of Bender and Koschier 2017 on the particle diameter), `v_bound` from
+/// `Scene::speed_bound`; the frame is then split into equal substeps as in `time_step`.
+pub fn dfsph_time_step(h: f32, cfl: f32, viscosity: f32, dt_max: f32, fps: f32, v_bound: f32) -> (f32, u32) {
+    let mut dt = dt_max;
+    if v_bound > 0.0 {
+        dt = dt.min(cfl * 0.5 * h / v_bound);
+    }
+    if viscosity > 0.0 {
+        dt = dt.min(0.125 * h * h / viscosity);
+    }
+    let substeps = substeps_for(dt, fps);
+    (1.0 / fps / substeps as f32, substeps)
 }
 
 /// Largest particle count and cell count the device's buffer limits allow.
@@ -113,9 +144,26 @@ impl SimSetup {
         }
         let sim = &scene.simulation;
         let mat = &scene.material;
-        let (dt, substeps) = time_step(h, sim.speed_of_sound, sim.cfl, mat.viscosity, sim.dt_max, scene.output.fps);
+        let (dt, substeps) = scene.time_step();
         let kc = kernel::kernel_consts(h);
-        let mass = kernel::lattice_mass(mat.rest_density, spacing, h);
+        let dfsph = sim.solver == Solver::Dfsph;
+        // Each solver's density kernel gives the lattice its rest density exactly.
+        let mass = if dfsph { cubic::lattice_mass(mat.rest_density, spacing, h) } else { kernel::lattice_mass(mat.rest_density, spacing, h) };
+        let (cubic_k, cubic_l) = cubic::cubic_consts(h);
+        let boundary: Vec<[f32; 4]> = if dfsph {
+            let (lo, hi) = (scene.domain.min, scene.domain.max);
+            boundary::box_particles(lo, hi, spacing, boundary::layers_for(h, spacing))
+                .into_iter()
+                .map(|(x, f)| [x[0], x[1], x[2], f as f32])
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let st_model = match (sim.solver, mat.surface_tension_model) {
+            (_, SurfaceTensionModel::None) => ST_NONE,
+            (Solver::Dfsph, _) => ST_AKINCI,
+            (Solver::Wcsph, _) => crate::gpu::types::ST_PAPER,
+        };
         let sampled = scene.sample();
         let n = sampled.pos.len() as u32;
         let params = SimParams {
@@ -128,7 +176,8 @@ impl SimSetup {
             rest_density: mat.rest_density,
             stiffness: sim.speed_of_sound * sim.speed_of_sound,
             viscosity: mat.viscosity,
-            surface_tension: mat.surface_tension,
+            // WCSPH without surface tension is eq. (5) with K = 0.
+            surface_tension: if st_model == ST_NONE { 0.0 } else { mat.surface_tension },
             dt,
             num_particles: n,
             surface_threshold: scene.render.surface_threshold,
@@ -136,6 +185,8 @@ impl SimSetup {
             poly6: kc.poly6,
             spiky_grad: kc.spiky_grad,
             visc_lap: kc.visc_lap,
+            // DFSPH's walls are its boundary particles; it reads `walls` only in the normals
+            // stage (the renderer's surface classes), where the continuum wall term stays.
             walls: sim.walls as u32,
             cell_size,
             cell_reach: cells_per_h,
@@ -143,6 +194,18 @@ impl SimSetup {
             artificial_viscosity: sim.artificial_viscosity * sim.speed_of_sound * h,
             _pad1: 0.0,
             _pad2: 0.0,
+            solver: if dfsph { SOLVER_DFSPH } else { SOLVER_WCSPH },
+            st_model,
+            no_slip: if scene.domain.slip == Slip::NoSlip { 63 } else { 0 },
+            num_boundary: boundary.len() as u32,
+            cubic_k,
+            cubic_l,
+            max_density_error: sim.max_density_error,
+            max_divergence_error: sim.max_divergence_error,
+            min_iterations: sim.min_iterations,
+            max_iterations: sim.max_iterations,
+            div_neighbours: boundary::divergence_neighbours(h, spacing),
+            xsph: sim.xsph,
         };
         Ok(SimSetup {
             step: step_plan(scene, &params, substeps),
@@ -150,6 +213,7 @@ impl SimSetup {
             table: kernel::wall_table(&params),
             pos: sampled.pos.iter().map(|p| [p[0], p[1], p[2], 1.0]).collect(),
             vel: sampled.vel.iter().map(|v| [v[0], v[1], v[2], 0.0]).collect(),
+            boundary,
             substeps,
             spacing,
             // The CPU hashing hands cell ids to the GPU stages, so it needs them.

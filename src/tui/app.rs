@@ -43,6 +43,8 @@ pub struct App {
     /// The latest frame's time step, and progress within the frame in flight (long frames).
     pub step: Option<StepStats>,
     pub substeps: Option<SubstepProgress>,
+    /// DFSPH's iterations and errors of the latest frame.
+    pub solver: Option<crate::progress::SolverStats>,
     pub preview: Option<Preview>,
     pub logs: VecDeque<String>,
     pub paused: bool,
@@ -95,6 +97,9 @@ impl App {
                     self.step = stats.step;
                 }
                 self.substeps = None;
+                if stats.solver.is_some() {
+                    self.solver = stats.solver;
+                }
                 self.progress_at = self.now;
                 self.last = Some(stats);
             }

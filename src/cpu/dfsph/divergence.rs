@@ -1,33 +1,27 @@
-//! DFSPH stage `divergence`: the divergence-free solve (Bender and Koschier 2017, Algorithm 2).
-//! Per iteration, for every particle with at least `div_neighbours` neighbours,
-//! `d_i = max(0, sum_j V (v_i - v_j) . grad W_ij + boundary)` (1/s; others 0),
-//! `kappa_v_i = d_i alpha_i / dt`, then `solve_update` with kappa_v. The average `d_i dt` over all
-//! particles (`reduce_sum` / n) is compared with `max_divergence_error`; warm-started with half of
-//! the last step's summed kappa_v.
+//! DFSPH stage `divergence`: the divergence-free solve (Bender and Koschier 2017, Algorithm 2, as
+//! SPlisHSPlasH's relaxed Jacobi solve, `pressure::iterate`). The source is the density change
+//! over one substep under the step's starting velocities `v0`, `src_i = max(0, dt D_i(v0))` with
+//! `D_i(v) = sum_j V (v_i - v_j) . grad W_ij + boundary` (1/s), for particles with at least
+//! `div_neighbours` neighbours (others 0: the free surface may expand); the residual under `v` is
+//! `r_i = src_i + dt (D_i(v) - D_i(v0))`, `step_i = alpha_i / dt^2`. The average of `max(r_i, 0)`
+//! over the particles with the neighbours (`reduce_sum` / n) is compared with
+//! `max_divergence_error`; warm-started with half of the last step's summed kappa_v where
+//! `src_i > 0`.
 
 use rayon::prelude::*;
 
 use crate::cpu::dfsph::{density_rate, Boundary, SolveResult};
 use crate::gpu::types::SimParams;
 
-/// `(kappa_v_i, d_i dt)` per particle for the velocities `vel` (the solve's error kernel).
-pub fn divergence_error(
-    p: &SimParams,
-    dt: f32,
-    pos_s: &[[f32; 4]],
-    ranges: &[[u32; 2]],
-    bnd: &Boundary,
-    alpha: &[[f32; 2]],
-    vel: &[[f32; 4]],
-) -> (Vec<f32>, Vec<f32>) {
+/// `(dt D_i(vel), enough neighbours)` per particle.
+pub fn divergence_rate(p: &SimParams, dt: f32, pos_s: &[[f32; 4]], ranges: &[[u32; 2]], bnd: &Boundary, vel: &[[f32; 4]]) -> Vec<(f32, bool)> {
     (0..pos_s.len())
         .into_par_iter()
         .map(|i| {
             let (rate, count) = density_rate(p, pos_s, ranges, bnd, vel, i);
-            let d = if count >= p.div_neighbours { rate.max(0.0) } else { 0.0 };
-            (d * alpha[i][1] / dt, d * dt)
+            (dt * rate, count >= p.div_neighbours)
         })
-        .unzip()
+        .collect()
 }
 
 /// Runs the solve on `vel`; returns the corrected velocities, the summed kappa_v (the next
@@ -43,6 +37,15 @@ pub fn divergence_solve(
     warm: &[f32],
     vel: Vec<[f32; 4]>,
 ) -> (Vec<[f32; 4]>, Vec<f32>, SolveResult) {
-    let err = |v: &[[f32; 4]]| divergence_error(p, dt, pos_s, ranges, bnd, alpha, v);
-    super::pressure::iterate(p, dt, pos_s, ranges, bnd, warm, vel, p.max_divergence_error, err)
+    let d0 = divergence_rate(p, dt, pos_s, ranges, bnd, &vel);
+    let src: Vec<f32> = d0.iter().map(|&(d, ok)| if ok { d.max(0.0) } else { 0.0 }).collect();
+    let k0: Vec<f32> = src.iter().zip(warm).map(|(s, k)| if *s > 0.0 { 0.5 * k.max(0.0) } else { 0.0 }).collect();
+    let step: Vec<f32> = alpha.iter().map(|a| a[1] / (dt * dt)).collect();
+    let resid = |v: &[[f32; 4]]| {
+        let d = divergence_rate(p, dt, pos_s, ranges, bnd, v);
+        let r: Vec<f32> = d.iter().zip(&d0).zip(&src).map(|((d, d0), s)| s + (d.0 - d0.0)).collect();
+        let e = r.iter().zip(&d0).map(|(r, d0)| if d0.1 { r.max(0.0) } else { 0.0 }).collect();
+        (r, e)
+    };
+    super::pressure::iterate(p, dt, pos_s, ranges, bnd, k0, &vel, &step, p.max_divergence_error, resid)
 }

@@ -184,3 +184,25 @@ pub struct SolveResult {
     pub iterations: u32,
     pub error: f32,
 }
+
+/// The force (N) the fluid exerts on the boundary particles whose face bits pass `select`: the
+/// reaction of the pressure term `-k_i V grad W_ib` of both solves, summed over fluid-boundary
+/// pairs, `sum_i sum_b m k_i V grad W_ib` (f64 sums). `pos` and `kappa` (the summed kappa of both
+/// solves, m^2/s^2) are per fluid particle in one order. Divided by a wall's area it is the
+/// pressure an experiment's gauge on that wall reads.
+pub fn wall_force(p: &SimParams, pos: &[[f32; 4]], kappa: &[f32], bnd: &Boundary, select: impl Fn(u32) -> bool) -> [f64; 3] {
+    let vol = p.mass / p.rest_density;
+    let mut f = [0.0f64; 3];
+    for (x, &k) in pos.iter().zip(kappa) {
+        bnd.for_each(p, xyz(*x), |b, rib, r2| {
+            if !select(bnd.pos[b][3] as u32) {
+                return;
+            }
+            let g = grad_w(p, rib, r2);
+            for a in 0..3 {
+                f[a] += f64::from(p.mass) * f64::from(k) * f64::from(vol * g[a]);
+            }
+        });
+    }
+    f
+}

@@ -400,8 +400,8 @@ fn explore_pool() {
         for (x, v) in t.pos.iter().zip(&t.vel) {
             let c = [0, 1, 2].map(|a| (x[a] / 0.03).floor() as i32);
             let e = cells.entry(c).or_insert(([0.0; 3], 0.0));
-            for a in 0..3 {
-                e.0[a] += f64::from(v[a]);
+            for (sum, va) in e.0.iter_mut().zip(v) {
+                *sum += f64::from(*va);
             }
             e.1 += 1.0;
         }

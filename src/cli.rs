@@ -23,8 +23,26 @@ pub enum Command {
     Compare(CompareArgs),
     /// Encode a folder of frame_NNNNN.png files into a video with the system's ffmpeg.
     Encode(EncodeArgs),
-    /// Benchmarks: per-stage timings and the paper's Figure 9.
+    /// Benchmarks: per-stage timings, the paper's Figure 9, what a simulated second costs.
     Bench(BenchArgs),
+    /// Check the physics against analytical results and experiments (docs/validation.md).
+    Validate(ValidateArgs),
+}
+
+/// `tidal validate [CASE...]`.
+#[derive(Args, Debug)]
+pub struct ValidateArgs {
+    /// Cases to run (default: all): hydrostatic, energy, dam-break.
+    pub cases: Vec<String>,
+    /// quick (a few thousand particles, what the tests run) or full (docs/validation.md).
+    #[arg(long, default_value = "quick")]
+    pub size: String,
+    /// Solvers to run each case with, comma-separated.
+    #[arg(long, default_value = "dfsph,wcsph")]
+    pub solver: String,
+    /// Folder for report.json, results.md and the charts.
+    #[arg(long, default_value = "out/validation")]
+    pub out: PathBuf,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -133,6 +151,28 @@ pub enum BenchCommand {
     Figure9(Figure9Args),
     /// Redraw the chart of a report saved with --json.
     Plot(PlotArgs),
+    /// Wall time per simulated second of the dam_break built-in, each solver side by side.
+    Dambreak(DambreakArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct DambreakArgs {
+    /// Particle count of the dam_break scene.
+    #[arg(long, default_value_t = 65536)]
+    pub particles: u32,
+    /// Simulated time of each run, s.
+    #[arg(long, default_value_t = 0.5)]
+    pub seconds: f64,
+    /// A run, as comma-separated KEY=VALUE overrides (repeatable); default: one run per solver at
+    /// its defaults.
+    #[arg(long = "run", value_name = "KEY=VALUE,...")]
+    pub runs: Vec<String>,
+    /// Write the results as JSON to this file.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write a PNG chart of the results to this file.
+    #[arg(long)]
+    pub chart: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -190,6 +230,7 @@ pub struct PlotArgs {
 pub enum BenchJob {
     Measure(tidal::bench::BenchOptions),
     Plot { json: PathBuf, chart: PathBuf },
+    Dambreak(DambreakArgs),
 }
 
 /// Splits `WxH` into two whole numbers (their range is checked where they are used).
@@ -222,6 +263,12 @@ impl BenchArgs {
             }
             BenchCommand::Figure9(a) => (Benchmark::Figure9 { max_particles: a.max_particles }, a.run),
             BenchCommand::Plot(a) => return Ok(BenchJob::Plot { json: a.json, chart: a.chart }),
+            BenchCommand::Dambreak(a) => {
+                if a.particles == 0 || !(a.seconds > 0.0 && a.seconds <= 1000.0) {
+                    return Err(format!("--particles {} --seconds {}: need at least one particle and 0 < seconds <= 1000", a.particles, a.seconds));
+                }
+                return Ok(BenchJob::Dambreak(a));
+            }
         };
         let (width, height) = parse_size(&run.size)?;
         if run.frames == 0 {

@@ -18,3 +18,4 @@ pub mod run;
 pub mod scene;
 pub mod sim;
 pub mod tui;
+pub mod validate;

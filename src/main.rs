@@ -120,8 +120,59 @@ fn dispatch(cli: cli::Cli) -> anyhow::Result<ExitCode> {
                 println!("tidal: wrote {}", chart.display());
                 Ok(ExitCode::SUCCESS)
             }
+            cli::BenchJob::Dambreak(a) => bench_dambreak(a),
         },
+        cli::Command::Validate(args) => validate(args),
     }
+}
+
+/// `tidal validate`: runs the cases, prints the checks, writes the report and charts; exit 1
+/// when a check fails.
+fn validate(args: cli::ValidateArgs) -> anyhow::Result<ExitCode> {
+    use tidal::validate::{Case, Size};
+    let size = match args.size.as_str() {
+        "quick" => Size::Quick,
+        "full" => Size::Full,
+        other => return Err(usage(format!("--size {other:?}: expected quick or full")).into()),
+    };
+    let cases: Vec<Case> = if args.cases.is_empty() {
+        Case::all()
+    } else {
+        let names = Case::all().iter().map(|c| c.to_string()).collect::<Vec<_>>().join(", ");
+        args.cases.iter().map(|c| c.parse().map_err(|_| usage(format!("unknown case {c:?}; cases: {names}")))).collect::<Result<_, _>>()?
+    };
+    // "scene" (or nothing) keeps each case scene's own solver.
+    let mut solvers: Vec<String> = args.solver.split(',').map(|s| s.trim().replace("scene", "")).collect();
+    solvers.dedup();
+    let ctx = GpuContext::new()?;
+    let report = tidal::validate::run(&ctx, &cases, &solvers, size, &mut |what| eprintln!("tidal: validating {what}"))?;
+    print!("{}", tidal::validate::table(&report));
+    for f in tidal::validate::write(&report, &args.out)? {
+        println!("tidal: wrote {}", f.display());
+    }
+    Ok(if report.passed() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// `tidal bench dambreak`: wall time per simulated second, solvers side by side.
+fn bench_dambreak(a: cli::DambreakArgs) -> anyhow::Result<ExitCode> {
+    let runs: Vec<Vec<String>> = if a.runs.is_empty() {
+        vec![vec!["simulation.solver=dfsph".into()], vec!["simulation.solver=wcsph".into()]]
+    } else {
+        a.runs.iter().map(|r| r.split(',').map(|s| s.trim().to_string()).filter(|s| !s.is_empty()).collect()).collect()
+    };
+    let ctx = GpuContext::new()?;
+    let report = tidal::validate::cost::run(&ctx, a.particles, a.seconds, &runs, &mut |what| eprintln!("tidal: dam_break with {what}"))?;
+    print!("{}", tidal::validate::cost::table(&report));
+    if let Some(path) = &a.json {
+        let text = serde_json::to_string_pretty(&report)?;
+        tidal::output::atomic::write_atomic(path, text.as_bytes())?;
+        println!("tidal: wrote {}", path.display());
+    }
+    if let Some(path) = &a.chart {
+        tidal::chart::save_png(&tidal::validate::cost::chart(&report)?, path)?;
+        println!("tidal: wrote {}", path.display());
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn info() -> anyhow::Result<ExitCode> {

@@ -1,0 +1,158 @@
+//! Measurements of a particle state that experiments and analytical solutions report: the surge
+//! front and residual column of a dam break, the pressure at a gauge point, and the settled
+//! pool's speed, surface and bottom pressure. The procedures are the ones written down in
+//! docs/validation/data/SOURCES.md ("How to compare tidal's output"); positions in m.
+
+/// Surface class of a spray particle (no other particle within h), as the normals stage writes it.
+const SPRAY: f32 = 1.5;
+
+/// The front of a dam break along +x: among non-spray particles below `below_y`, the `nz`-th
+/// largest x plus half a spacing (the water's edge; `nz` = lattice layers across the slab, so a
+/// lone particle thrown ahead does not count). `None` when fewer than `nz` particles qualify.
+pub fn front(pos: &[[f32; 4]], class: &[f32], below_y: f32, nz: usize, spacing: f32) -> Option<f64> {
+    let mut xs: Vec<f32> = pos
+        .iter()
+        .zip(class)
+        .filter(|(x, c)| **c < SPRAY && x[1] < below_y)
+        .map(|(x, _)| x[0])
+        .collect();
+    if xs.len() < nz.max(1) {
+        return None;
+    }
+    xs.sort_by(|a, b| b.total_cmp(a));
+    Some(f64::from(xs[nz.max(1) - 1]) + 0.5 * f64::from(spacing))
+}
+
+/// Height of the residual column at the back wall x = `wall_x`: the largest y among non-spray
+/// particles with x < `wall_x + reach`, plus half a spacing.
+pub fn column_height(pos: &[[f32; 4]], class: &[f32], wall_x: f32, reach: f32, spacing: f32) -> Option<f64> {
+    pos.iter()
+        .zip(class)
+        .filter(|(x, c)| **c < SPRAY && x[0] < wall_x + reach)
+        .map(|(x, _)| f64::from(x[1]))
+        .fold(None, |m: Option<f64>, y| Some(m.map_or(y, |m| m.max(y))))
+        .map(|y| y + 0.5 * f64::from(spacing))
+}
+
+/// Cubic spline shape (unnormalised; Shepard ratios do not need the constant) of support `h`.
+fn cubic_shape(r: f64, h: f64) -> f64 {
+    let q = r / h;
+    if q >= 1.0 {
+        0.0
+    } else if q <= 0.5 {
+        6.0 * q * q * q - 6.0 * q * q + 1.0
+    } else {
+        2.0 * (1.0 - q).powi(3)
+    }
+}
+
+/// Shepard-normalised SPH interpolation of the particles' pressure at point `x` (Pa):
+/// `sum p_j W_j / rho_j / sum W_j / rho_j` over particles within `h`, with the wetted fraction
+/// `m sum_j W_j / rho_j` (1 inside the fluid, about 1/2 at a wall, 0 when dry). `None` when no
+/// particle is within `h`. `dens` holds `(rho, p)` per particle.
+pub fn gauge(pos: &[[f32; 4]], dens: &[[f32; 2]], x: [f64; 3], h: f64, mass: f64) -> Option<(f64, f64)> {
+    let k = 8.0 / (std::f64::consts::PI * h * h * h);
+    let (mut num, mut den) = (0.0f64, 0.0f64);
+    for (xj, d) in pos.iter().zip(dens) {
+        let r = ((x[0] - f64::from(xj[0])).powi(2) + (x[1] - f64::from(xj[1])).powi(2) + (x[2] - f64::from(xj[2])).powi(2)).sqrt();
+        let w = cubic_shape(r, h);
+        if w > 0.0 && d[0] > 0.0 {
+            num += f64::from(d[1]) * w / f64::from(d[0]);
+            den += w / f64::from(d[0]);
+        }
+    }
+    (den > 0.0).then(|| (num / den, mass * k * den))
+}
+
+/// Largest speed (m/s) of a state.
+pub fn max_speed(vel: &[[f32; 4]]) -> f64 {
+    vel.iter().map(|v| f64::from(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()).fold(0.0, f64::max)
+}
+
+/// Free-surface height of a pool lying on y = `floor`: the median over columns of the top
+/// particle's y (plus s/2) in columns of width `spacing` on the x-z lattice, and the largest
+/// height any particle stands above that surface (m).
+pub fn pool_surface(pos: &[[f32; 4]], floor: f32, spacing: f32) -> (f64, f64) {
+    use std::collections::BTreeMap;
+    let mut tops: BTreeMap<(i64, i64), f64> = BTreeMap::new();
+    for x in pos {
+        let key = ((f64::from(x[0]) / f64::from(spacing)).floor() as i64, (f64::from(x[2]) / f64::from(spacing)).floor() as i64);
+        let y = f64::from(x[1]);
+        tops.entry(key).and_modify(|t| *t = t.max(y)).or_insert(y);
+    }
+    let mut v: Vec<f64> = tops.values().copied().collect();
+    v.sort_by(f64::total_cmp);
+    let surface = v.get(v.len() / 2).copied().unwrap_or(f64::from(floor)) + 0.5 * f64::from(spacing);
+    let highest = pos.iter().map(|x| f64::from(x[1]) + 0.5 * f64::from(spacing)).fold(f64::MIN, f64::max);
+    (surface - f64::from(floor), (highest - surface).max(0.0))
+}
+
+/// Linear interpolation of a series (x ascending) at `x`; `None` outside its range.
+pub fn interpolate(series: &[(f64, f64)], x: f64) -> Option<f64> {
+    let i = series.partition_point(|p| p.0 < x);
+    if i == 0 {
+        return (series.first()?.0 == x).then(|| series[0].1);
+    }
+    let (a, b) = (series[i - 1], *series.get(i)?);
+    let f = if b.0 > a.0 { (x - a.0) / (b.0 - a.0) } else { 0.0 };
+    Some(a.1 + f * (b.1 - a.1))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lattice(nx: usize, ny: usize, nz: usize, s: f32) -> Vec<[f32; 4]> {
+        let mut v = Vec::new();
+        for y in 0..ny {
+            for z in 0..nz {
+                for x in 0..nx {
+                    v.push([(x as f32 + 0.5) * s, (y as f32 + 0.5) * s, (z as f32 + 0.5) * s, 1.0]);
+                }
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn front_of_a_block_is_its_edge_and_ignores_a_lone_drop() {
+        let s = 0.01;
+        let mut pos = lattice(10, 5, 4, s);
+        let mut class = vec![0.0; pos.len()];
+        assert!((front(&pos, &class, 1.0, 4, s).unwrap() - 0.1).abs() < 1e-6);
+        // One particle far ahead (not spray-classed) is not a front spanning 4 layers.
+        pos.push([0.5, 0.005, 0.005, 1.0]);
+        class.push(0.0);
+        assert!((front(&pos, &class, 1.0, 4, s).unwrap() - 0.1).abs() < 1e-6);
+        assert!((column_height(&pos, &class, 0.0, 0.02, s).unwrap() - 0.05).abs() < 1e-6);
+    }
+
+    #[test]
+    fn gauge_recovers_a_linear_pressure_field_and_wetted_fraction() {
+        let s = 0.01f32;
+        let pos = lattice(20, 20, 20, s);
+        let rho0 = 1000.0f64;
+        let dens: Vec<[f32; 2]> = pos.iter().map(|x| [1000.0, (rho0 * 9.81 * (0.2 - f64::from(x[1]))) as f32]).collect();
+        let m = rho0 * f64::from(s).powi(3);
+        let (p, wet) = gauge(&pos, &dens, [0.1, 0.1, 0.1], 0.02, m).unwrap();
+        assert!((p - rho0 * 9.81 * 0.1).abs() < 1e-3 * p, "p = {p}");
+        assert!((wet - 1.0).abs() < 0.05, "wetted fraction inside {wet}");
+        let (_, wet_wall) = gauge(&pos, &dens, [0.0, 0.1, 0.1], 0.02, m).unwrap();
+        assert!((wet_wall - 0.5).abs() < 0.1, "wetted fraction at a wall {wet_wall}");
+    }
+
+    #[test]
+    fn pool_surface_and_interpolation() {
+        let s = 0.01;
+        let mut pos = lattice(8, 6, 8, s);
+        let (d, above) = pool_surface(&pos, 0.0, s);
+        assert!((d - 0.06).abs() < 1e-6 && above < 1e-6);
+        pos.push([0.04, 0.09, 0.04, 1.0]);
+        let (_, above) = pool_surface(&pos, 0.0, s);
+        assert!((above - 0.035).abs() < 1e-6, "{above}");
+        let series = [(0.0, 0.0), (1.0, 2.0), (2.0, 3.0)];
+        assert_eq!(interpolate(&series, 0.5), Some(1.0));
+        assert_eq!(interpolate(&series, 2.0), Some(3.0));
+        assert_eq!(interpolate(&series, 2.5), None);
+    }
+}

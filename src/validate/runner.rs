@@ -1,0 +1,59 @@
+//! Runs a scene frame by frame for a validation case and hands each frame's state to a
+//! measurement: the same simulation (`Simulation`, on the backend the scene selects) that
+//! `tidal render` steps, without rendering.
+
+use std::time::Instant;
+
+use crate::error::Result;
+use crate::gpu::types::SimParams;
+use crate::gpu::GpuContext;
+use crate::scene::Scene;
+use crate::sim::{GpuState, SimSetup, Simulation};
+
+/// What a case needs to know about the run besides the states.
+#[derive(Clone, Debug)]
+pub struct RunInfo {
+    pub params: SimParams,
+    /// Lattice spacing, m.
+    pub spacing: f32,
+    pub fps: f32,
+    /// Particles simulated.
+    pub particles: u32,
+    /// Substeps taken over the whole run.
+    pub substeps: u64,
+    /// Wall time of the simulation alone (readbacks and measurements excluded), s.
+    pub sim_wall_s: f64,
+}
+
+/// Simulates `frames` frames of `scene` (frame 0 is the initial state) and calls
+/// `measure(frame, t, info, state)` for every frame, `t` in s.
+pub fn simulate(
+    ctx: &GpuContext,
+    scene: &Scene,
+    frames: u32,
+    mut measure: impl FnMut(u32, f64, &RunInfo, &GpuState) -> Result<()>,
+) -> Result<RunInfo> {
+    let setup = SimSetup::from_scene(scene, ctx.limits.max_storage_buffer_binding_size as u64)?;
+    let mut sim = Simulation::new(ctx, &setup)?;
+    let mut info = RunInfo {
+        params: setup.params,
+        spacing: setup.spacing,
+        fps: scene.output.fps,
+        particles: setup.params.num_particles,
+        substeps: 0,
+        sim_wall_s: 0.0,
+    };
+    for frame in 0..frames {
+        if frame > 0 {
+            let t0 = Instant::now();
+            let first = sim.steps;
+            sim.advance(ctx, setup.substeps)?;
+            info.sim_wall_s += t0.elapsed().as_secs_f64();
+            sim.check_flags(ctx, frame, first)?;
+            info.substeps = sim.steps;
+        }
+        let state = sim.read_state(ctx)?;
+        measure(frame, f64::from(frame) / f64::from(scene.output.fps), &info, &state)?;
+    }
+    Ok(info)
+}

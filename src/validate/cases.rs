@@ -27,7 +27,7 @@ fn overrides(solver: &str) -> Vec<String> {
     if solver.is_empty() {
         Vec::new()
     } else {
-        vec![format!("simulation.solver=\"{solver}\"")]
+        vec![format!("simulation.solver={solver}")]
     }
 }
 
@@ -53,7 +53,8 @@ const MM_A: f64 = 0.05715;
 const MM_NZ: usize = 4;
 
 /// Martin & Moyce 1952, n^2 = 2 (docs/validation/data/SOURCES.md section 1): a column a wide and
-/// 2a high at the back wall of a 16a channel, a slab of 4 lattice layers. Quick: a/24 (4,608
+/// 2a high at the back wall of a 16a channel, a slab of 4 lattice layers with free-slip walls
+/// (the experiment is a plane flow: no-slip faces 4 spacings apart would be tidal's friction). Quick: a/24 (4,608
 /// particles) to T = 3.4 (Table 2); full: a/48 (18,432) to T = 10.6 (Figure 3).
 fn dam_break(ctx: &GpuContext, solver: &str, size: Size) -> Result<CaseReport> {
     let (per_a, frames) = match size {
@@ -63,7 +64,7 @@ fn dam_break(ctx: &GpuContext, solver: &str, size: Size) -> Result<CaseReport> {
     let s = MM_A / per_a;
     let zmax = MM_NZ as f64 * s;
     let text = format!(
-        "name = \"martin_moyce_1952_n2_2\"\n[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [{}, 0.25, {zmax}]\n\
+        "name = \"martin_moyce_1952_n2_2\"\n[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [{}, 0.25, {zmax}]\nslip = \"free-slip\"\n\
          [[fluid]]\nmin = [0.0, 0.0, 0.0]\nmax = [{MM_A}, {}, {zmax}]\n[simulation]\nspacing = {s}\n\
          [output]\nfps = 200.0\nframes = {frames}\n",
         16.0 * MM_A,
@@ -158,8 +159,8 @@ fn has_eos(scene: &Scene) -> bool {
 }
 
 /// The solver a scene runs.
-fn solver_of(_scene: &Scene) -> String {
-    "wcsph".to_string()
+fn solver_of(scene: &Scene) -> String {
+    scene.simulation.solver.to_string()
 }
 
 /// A dam break in the closed `dam_break` tank at the scene's defaults: the total of kinetic,

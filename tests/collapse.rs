@@ -47,13 +47,18 @@ fn a_crushed_fluid_stops_with_exit_1_naming_the_cause() {
 #[test]
 fn a_low_speed_of_sound_is_warned_about_at_the_start() {
     let out = tempfile::tempdir().unwrap();
-    let o = render("tiny", out.path(), &["--frames", "2", "--set", "simulation.speed_of_sound=3"]);
+    let o = render("tiny", out.path(), &["--frames", "2", "--set", "simulation.solver=\"wcsph\"", "--set", "simulation.speed_of_sound=3"]);
     let t = text(&o);
     assert!(o.status.success(), "{t}");
     // Free fall over the 1 m box: sqrt(2 * 9.81 * 1) = 4.43 m/s, Mach 1.48 at c = 3 m/s.
     for needle in ["warning: simulation.speed_of_sound = 3 m/s", "about 4.429 m/s", "Mach 1.48", "at least 44.29"] {
         assert!(t.contains(needle), "`{needle}` in {t}");
     }
+    // DFSPH has no speed of sound: the same key gives no warning there.
+    let out2 = tempfile::tempdir().unwrap();
+    let o = render("tiny", out2.path(), &["--frames", "1", "--set", "simulation.speed_of_sound=3"]);
+    let t = text(&o);
+    assert!(o.status.success() && !t.contains("speed_of_sound"), "{t}");
 }
 
 #[test]

@@ -40,16 +40,19 @@ pub struct Policy {
     /// Every this many frames (0: never), and at least every `max_interval` of wall time.
     pub every: u32,
     pub max_interval: Duration,
+    /// Keep every checkpoint (`--keep-checkpoints`: later `--frame-range` runs start from the
+    /// nearest one) instead of only the newest a resume needs.
+    pub keep: bool,
 }
 
 impl Default for Policy {
     fn default() -> Self {
-        Policy { every: DEFAULT_EVERY, max_interval: MAX_INTERVAL }
+        Policy { every: DEFAULT_EVERY, max_interval: MAX_INTERVAL, keep: false }
     }
 }
 
 impl Policy {
-    pub const OFF: Policy = Policy { every: 0, max_interval: MAX_INTERVAL };
+    pub const OFF: Policy = Policy { every: 0, max_interval: MAX_INTERVAL, keep: false };
 
     /// `--checkpoint-every`: a frame count, or `0` / `never` / `off`.
     pub fn parse(s: &str) -> std::result::Result<Policy, String> {
@@ -295,6 +298,24 @@ pub fn find_for_resume(scene: &Scene, device: &str, engine: &str, particles: u32
         dir.display(),
         skipped.join("; ")
     )))
+}
+
+/// The checkpoint a `--frame-range A..B` run starts from: the newest one at or before `start`
+/// that this scene, device and engine wrote (bit-identical frames follow from it), or None,
+/// with why each one in the folder was passed over.
+pub fn find_before(scene: &Scene, device: &str, engine: &str, particles: u32, start: u32) -> (Option<Checkpoint>, Vec<String>) {
+    let dir = dir_for(scene);
+    let mut skipped = Vec::new();
+    for f in list(&dir).into_iter().rev() {
+        if f > start {
+            continue;
+        }
+        match read(&dir.join(file_name(f))).and_then(|ck| check(&ck, scene, device, engine, particles).map(|_| ck)) {
+            Ok(ck) => return (Some(ck), skipped),
+            Err(e) => skipped.push(format!("frame {f}: {e}")),
+        }
+    }
+    (None, skipped)
 }
 
 /// A usage error when `ck` was not written by this scene, device and engine.

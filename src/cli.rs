@@ -114,6 +114,11 @@ pub struct RenderArgs {
     /// OUT/<scene>/checkpoint/, and when a signal stops the run; 0 or never turns them off.
     #[arg(long, value_name = "K", default_value = "50", value_parser = tidal::checkpoint::Policy::parse)]
     pub checkpoint_every: tidal::checkpoint::Policy,
+    /// Keep every checkpoint rather than only the newest a --resume needs, so that later
+    /// --frame-range runs of the same scene start simulating from the nearest one before their
+    /// first frame instead of from frame 0.
+    #[arg(long)]
+    pub keep_checkpoints: bool,
     /// Continue an interrupted run of the same scene (same --set values) from its last
     /// checkpoint: frames already written are kept, the rest are written (and a --video is
     /// rebuilt from all the frames).

@@ -277,6 +277,7 @@ fn render(args: cli::RenderArgs) -> anyhow::Result<ExitCode> {
     let opts = OutputOptions { overwrite: args.overwrite };
     let mut job = RenderJob::planned(scene, &opts, args.from.as_deref(), range.as_ref())?;
     job.checkpoints = args.checkpoint_every;
+    job.checkpoints.keep = args.keep_checkpoints;
     job.resume = args.resume;
     let (ev_tx, ev_rx) = crossbeam_channel::unbounded::<Event>();
     let (cmd_tx, cmd_rx) = crossbeam_channel::unbounded::<Ctl>();

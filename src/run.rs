@@ -196,7 +196,8 @@ struct Running<'a, 'c> {
     first: u32,
     /// The checkpoint folder and schedule, when checkpoints are on.
     checkpoints: Option<(PathBuf, Schedule)>,
-    /// One past the last frame of the range.
+    /// The first frame of the range, and one past its last.
+    range_start: u32,
     end: u32,
     step: StepSummary,
 }
@@ -297,7 +298,10 @@ impl Running<'_, '_> {
         };
         let path = checkpoint::write(dir, &meta, &sections)?;
         self.outputs.record_checkpoint(crate::output::manifest::Checkpoint { frame: f, path: path.clone() })?;
-        checkpoint::prune(dir, self.outputs.recorded())?;
+        // A piece of a run (--frame-range) keeps them all: other pieces may start from them.
+        if !sched.policy.keep && self.range_start == 0 {
+            checkpoint::prune(dir, self.outputs.recorded())?;
+        }
         sched.written(f);
         Ok(Some(path))
     }
@@ -367,17 +371,18 @@ impl Running<'_, '_> {
         }
     }
 
-    /// Simulates from frame 0 and renders and writes the frames of `range`, until the end or a
+    /// Simulates from `first` (0, a resumed checkpoint's frame, or the checkpoint a --frame-range
+    /// starts from) and renders and writes the frames of `range`, until the end or a
     /// `Stop`; returns whether it stopped early. Frames before the range go through the same
     /// steps (and the same driver calls) as in a whole run, without being read back or written.
     fn simulate(&mut self, commands: &Receiver<Command>, range: std::ops::Range<u32>) -> Result<bool> {
         let mut paused = false;
         let mut none = Vec::new();
         let fps = self.scene.output.fps;
-        if range.start > 0 {
+        if range.start > self.first {
             let _ = self.events.send(Event::Log(format!(
-                "simulating frames 0..{} before --frame-range {}..{} (not written)",
-                range.start, range.start, range.end
+                "simulating frames {}..{} before --frame-range {}..{} (not written)",
+                self.first, range.start, range.start, range.end
             )));
         }
         for f in self.first..range.end {
@@ -520,11 +525,13 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
         last_health: None,
         notes_sent: 0,
         solver: SolverRun::default(),
-        written: first,
+        // A resumed run's earlier frames are on disk; a --frame-range run counts its own.
+        written: if job.resume { first } else { 0 },
         spacing: setup.spacing,
         collapse: Default::default(),
         first,
         checkpoints: use_ck.then(|| (ck_dir.clone(), Schedule::new(job.checkpoints, first))),
+        range_start: job.plan.range.start,
         end: job.plan.range.end,
         step: StepSummary::default(),
     };
@@ -593,15 +600,37 @@ fn open_driver<'c>(
             return Err(TidalError::Usage("--resume continues a simulation; a --from cache run has nothing to resume".into()));
         }
         first = resume(ctx, scene, &mut driver, outputs, events)?;
+    } else if simulating && plan.range.start > 0 {
+        first = start_of_range(ctx, scene, &mut driver, plan.range.start, events)?;
     }
     let first_frame = if resuming { first } else { plan.range.start };
     outputs.begin(&RunStart { scene, first_frame, frames: scene.output.frames, adapter: &ctx.info.name })?;
-    if !resuming && simulating && outputs.has_folders() {
+    if !resuming && simulating && outputs.has_folders() && plan.range.start == 0 {
         // A fresh run of the scene starts over: older checkpoints are not of its frames.
         // (Only under the run folder's lock, which a video-only run does not take.)
         checkpoint::clear(ck_dir)?;
     }
     Ok((driver, first))
+}
+
+/// `--frame-range A..B` by simulating: restores the newest checkpoint of this scene at or before
+/// A (one written with --keep-checkpoints, or the last of an earlier run) and returns its frame,
+/// or 0 (simulate from the start) when there is none, saying which it chose and why.
+fn start_of_range(ctx: &GpuContext, scene: &Scene, driver: &mut FrameDriver<'_>, start: u32, events: &Sender<Event>) -> Result<u32> {
+    let sim = &mut driver.sim;
+    let (ck, skipped) = checkpoint::find_before(scene, &ctx.info.name, sim.engine_name(), sim.num_particles(), start);
+    let passed = if skipped.is_empty() { String::new() } else { format!(" (passed over: {})", skipped.join("; ")) };
+    let Some(ck) = ck else {
+        let _ = events.send(Event::Log(format!(
+            "--frame-range: no checkpoint of this scene at or before frame {start} in {}{passed}; simulating from frame 0",
+            checkpoint::dir_for(scene).display()
+        )));
+        return Ok(0);
+    };
+    sim.restore_state(ctx, &ck.sections, ck.header.steps)?;
+    let f = ck.header.frame;
+    let _ = events.send(Event::Log(format!("--frame-range: simulating from the checkpoint of frame {f}, {}{passed}", ck.path.display())));
+    Ok(f)
 }
 
 /// `--resume`: restores the newest checkpoint whose earlier frames are on disk in every output

@@ -124,6 +124,45 @@ fn keyframed_move_goldens_and_pieces_match_the_whole_run() {
     }
 }
 
+/// A piece that simulates starts from the nearest checkpoint before its first frame (kept by
+/// `--keep-checkpoints`), says so, and still writes the whole run's frames bit for bit; without
+/// a usable checkpoint it simulates from frame 0 and says why.
+#[test]
+fn a_frame_range_simulates_from_the_nearest_kept_checkpoint() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("move.toml");
+    std::fs::write(&scene, MOVE_SCENE).unwrap();
+    let out = tmp.path().join("o");
+    let pass = out.join("move").join("normals");
+    run(&["render", "--progress", "none", "--checkpoint-every", "2", "--keep-checkpoints", "--out"], &[&out, &scene]);
+    let kept: Vec<String> = std::fs::read_dir(out.join("move/checkpoint")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    assert!(kept.iter().any(|n| n == "frame_00002.ckpt"), "checkpoints kept: {kept:?}");
+    let whole: Vec<Vec<u8>> = (0..4).map(|f| std::fs::read(frame(&pass, f)).unwrap()).collect();
+    let piece = |range: &str, extra: &[&str]| {
+        let o = tidal()
+            .args(["render", "--progress", "plain", "--frame-range", range])
+            .args(extra)
+            .arg("--out")
+            .arg(&out)
+            .arg(&scene)
+            .output()
+            .unwrap();
+        let text = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+        assert!(o.status.success(), "{text}");
+        text
+    };
+    let text = piece("3..4", &[]);
+    assert!(text.contains("--frame-range: simulating from the checkpoint of frame 2"), "{text}");
+    assert!(text.contains("simulating frames 2..3 before --frame-range 3..4"), "{text}");
+    for f in 0..4 {
+        assert!(std::fs::read(frame(&pass, f)).unwrap() == whole[f as usize], "frame {f} differs from the whole run's");
+    }
+    // Another scene's checkpoints are passed over, with the reason.
+    let text = piece("3..4", &["--set", "render.pass=\"surface\"", "--set", "material.viscosity=1e-5"]);
+    assert!(text.contains("no checkpoint of this scene at or before frame 3") && text.contains("material.viscosity"), "{text}");
+    assert!(text.contains("simulating frames 0..3"), "{text}");
+}
+
 /// The spline passes through every key with zero velocity at the ends, and an orbit keeps its
 /// radius and height and comes back after one period.
 #[test]

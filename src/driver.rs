@@ -78,6 +78,8 @@ struct InFlight {
     render_submit: Instant,
     hybrid: Option<HybridTiming>,
     solver: Option<crate::progress::SolverStats>,
+    /// The GPU's DFSPH statistics of the frame, on their way back with the frame's readbacks.
+    solver_gpu: Option<Ticket>,
 }
 
 pub struct FrameDriver<'c> {
@@ -238,6 +240,7 @@ impl<'c> FrameDriver<'c> {
         let flags = self.sim.copy_flags(ctx, rec.encoder(), &mut self.belt);
         let step_state = self.sim.copy_step_state(ctx, rec.encoder(), &mut self.belt);
         let state = req.state.then(|| self.sim.copy_state(ctx, rec.encoder(), &mut self.belt));
+        let solver_gpu = if req.substeps > 0 { self.sim.copy_solver_stats(ctx, rec.encoder(), &mut self.belt) } else { None };
         let timer = rec.finish_timer(&mut self.belt);
         let render_submit = Instant::now();
         let index = rec.submit();
@@ -266,6 +269,7 @@ impl<'c> FrameDriver<'c> {
             render_submit,
             hybrid,
             solver: self.sim.take_solver_stats(),
+            solver_gpu,
         };
         let sync = hybrid.is_some() || self.hashing.probing(req.frame);
         if let Some(p) = self.in_flight.replace(now) {
@@ -289,6 +293,10 @@ impl<'c> FrameDriver<'c> {
         let ctx = self.ctx;
         let flags: Vec<u32> = self.belt.take_as(ctx, p.flags)?;
         let st: Vec<StepState> = self.belt.take_as(ctx, p.step_state)?;
+        let solver = match p.solver_gpu {
+            Some(t) => self.belt.take_as::<crate::gpu::types::DfsphStats>(ctx, t)?.first().map(crate::sim::solver_stats),
+            None => p.solver,
+        };
         let step = match st.first() {
             Some(s) if p.advanced => Some(StepStats::of(s)),
             _ => None,
@@ -321,7 +329,7 @@ impl<'c> FrameDriver<'c> {
         }
         // Flags are sticky: the first frame that reports them names the steps since the last clean frame.
         self.sim.flags_error(flags.first().copied().unwrap_or(0), p.frame, p.first_step)?;
-        Ok(FrameResult { frame: p.frame, image, state, timings, first_step: p.first_step, steps: p.steps, wall_ms, hybrid: p.hybrid, step, solver: p.solver })
+        Ok(FrameResult { frame: p.frame, image, state, timings, first_step: p.first_step, steps: p.steps, wall_ms, hybrid: p.hybrid, step, solver })
     }
 }
 

@@ -32,6 +32,9 @@ pub const FILES: &[ShaderFile] = shader_files![
     "common/fluid",
     "common/post",
     "common/ellipsoid",
+    "common/cubic",
+    "common/dfsph",
+    "common/dfsph_solve",
     "sim/cells",
     "sim/sort",
     "sim/scan",
@@ -41,6 +44,10 @@ pub const FILES: &[ShaderFile] = shader_files![
     "sim/forces",
     "sim/integrate",
     "sim/timestep",
+    "sim/factor",
+    "sim/divergence",
+    "sim/nonpressure",
+    "sim/pressure",
     "render/spheres",
     "render/background",
     "render/depth",
@@ -89,6 +96,9 @@ pub fn prelude(workgroup_size: u32) -> String {
     s.push_str(&format!("const SPRAY_MAGNITUDE: f32 = {SPRAY_MAGNITUDE:e};\n"));
     s.push_str(&format!("const BG_DEPTH: f32 = {BACKGROUND_DEPTH:e};\n"));
     s.push_str(&format!("const WALL_TABLE_LEN: u32 = {}u;\n", crate::gpu::types::WALL_TABLE_LEN));
+    s.push_str(&format!("const REDUCE_WG: u32 = {}u;\n", crate::cpu::dfsph::REDUCE_WG));
+    s.push_str(&format!("const SLOT_PARTICLES: u32 = {}u;\n", crate::sim::timestep::SLOT_PARTICLES));
+    s.push_str(&format!("const ST_AKINCI: u32 = {}u;\n", crate::gpu::types::ST_AKINCI));
     s
 }
 
@@ -145,10 +155,14 @@ pub fn modules() -> impl Iterator<Item = &'static str> {
     FILES.iter().map(|f| f.path).filter(|p| !p.starts_with("common/"))
 }
 
-/// The workgroup size a module is built with: the scan's own, else the per-particle one.
+/// The workgroup size a module is built with: the scan's own, the DFSPH solves' reduction width
+/// (a workgroup's partial error sum is one chunk of `cpu::dfsph::reduce_sum`), else the
+/// per-particle one.
 pub fn module_workgroup_size(path: &str, per_particle: u32) -> u32 {
     if path == "sim/scan" {
         SCAN_WORKGROUP_SIZE
+    } else if path == "sim/divergence" || path == "sim/pressure" {
+        crate::cpu::dfsph::REDUCE_WG as u32
     } else {
         per_particle
     }

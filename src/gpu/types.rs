@@ -273,6 +273,26 @@ gpu_struct! {
 }
 const _: () = assert!(std::mem::size_of::<FluidUniform>() == 96);
 
+gpu_struct! {
+    /// DFSPH's solver statistics, accumulated on the GPU by the solves' `check` kernels since
+    /// the frame opened (`common/dfsph_solve.wgsl`) and read back with the frame.
+    pub struct DfsphStats: "DfsphStats" in "sim/pressure" {
+        /// Substeps whose solves ran.
+        pub substeps: u32,
+        /// Iterations of the constant-density solve, summed and largest.
+        pub pressure_iterations: u32,
+        pub pressure_max: u32,
+        /// Iterations of the divergence-free solve, summed and largest.
+        pub divergence_iterations: u32,
+        pub divergence_max: u32,
+        /// The last solves' final average errors (dimensionless).
+        pub density_error: f32,
+        pub divergence_error: f32,
+        pub _pad0: u32,
+    }
+}
+const _: () = assert!(std::mem::size_of::<DfsphStats>() == 32);
+
 /// Layout facts of one shared struct, for the layout test.
 #[derive(Clone, Debug)]
 pub struct StructLayout {
@@ -299,5 +319,6 @@ pub fn all_structs() -> Vec<StructLayout> {
         layout_of::<CameraUniform>("CameraUniform"),
         layout_of::<SphereUniform>("SphereUniform"),
         layout_of::<FluidUniform>("FluidUniform"),
+        layout_of::<DfsphStats>("DfsphStats"),
     ]
 }

@@ -75,6 +75,35 @@ named_buffers! {
         step_reduce,
         step_args,
         step_args_on,
+        /// DFSPH (16 bytes each under WCSPH): the boundary particles (sorted by cell; position
+        /// and face bits, velocity) and their per-cell ranges, uploaded once.
+        bnd_pos,
+        bnd_vel,
+        bnd_ranges,
+        /// DFSPH warm starts per particle, current order: the summed kappa of the
+        /// constant-density and the divergence solve (m^2/s^2); checkpointed.
+        kappa,
+        kappa_v,
+        /// DFSPH per sorted slot: (rho, alpha), the warm starts gathered into this step's
+        /// order, Akinci's normals, the solves' start and current velocities, kappa being solved
+        /// for, and the divergence solve's source (dt D(v0), enough neighbours).
+        dfsph_fa,
+        dfsph_kw,
+        dfsph_kvw,
+        dfsph_stn,
+        dfsph_v0,
+        dfsph_v,
+        dfsph_k,
+        dfsph_src,
+        /// DFSPH's reductions: a partial error sum per workgroup, the running solve's state
+        /// (iterations, running, error), its indirect arguments (slot 0: the substep's, slot 1:
+        /// the iterations'; indirect) and their running values, and the frame's statistics
+        /// (`DfsphStats`).
+        dfsph_partials,
+        dfsph_solve,
+        dfsph_args,
+        dfsph_args_on,
+        dfsph_stats,
     }
     extra {
         pub scan_levels: Vec<ScanBuffers>,
@@ -85,6 +114,10 @@ impl Buffers {
     pub fn new(ctx: &GpuContext, params: &SimParams, table: &[[f32; 4]; WALL_TABLE_LEN], step: &StepCfg, scan_wg: u32) -> Buffers {
         let n = params.num_particles as u64;
         let cells = params.grid_dims[3] as u64;
+        // DFSPH's per-particle and boundary buffers; WCSPH gets the 16-byte minimum.
+        let dfsph = params.solver == crate::gpu::types::SOLVER_DFSPH;
+        let nd = if dfsph { n } else { 0 };
+        let nb = if dfsph { params.num_boundary as u64 } else { 0 };
         let table_buf = storage_buffer(ctx, "tidal.wall_table", (WALL_TABLE_LEN * 16) as u64);
         ctx.queue.write_buffer(&table_buf, 0, bytemuck::cast_slice(table));
         let mut scan_levels = Vec::new();
@@ -133,6 +166,24 @@ impl Buffers {
             step_reduce: storage_buffer(ctx, "tidal.step_reduce", 16),
             step_args: indirect_buffer(ctx, "tidal.step_args", crate::sim::timestep::args_words(scan_levels.len()) as u64 * 4),
             step_args_on: storage_buffer(ctx, "tidal.step_args_on", crate::sim::timestep::args_words(scan_levels.len()) as u64 * 4),
+            bnd_pos: storage_buffer(ctx, "tidal.bnd_pos", nb * 16),
+            bnd_vel: storage_buffer(ctx, "tidal.bnd_vel", nb * 16),
+            bnd_ranges: storage_buffer(ctx, "tidal.bnd_ranges", if dfsph { cells * 8 } else { 0 }),
+            kappa: storage_buffer(ctx, "tidal.kappa", nd * 4),
+            kappa_v: storage_buffer(ctx, "tidal.kappa_v", nd * 4),
+            dfsph_fa: storage_buffer(ctx, "tidal.dfsph_fa", nd * 8),
+            dfsph_kw: storage_buffer(ctx, "tidal.dfsph_kw", nd * 4),
+            dfsph_kvw: storage_buffer(ctx, "tidal.dfsph_kvw", nd * 4),
+            dfsph_stn: storage_buffer(ctx, "tidal.dfsph_stn", nd * 16),
+            dfsph_v0: storage_buffer(ctx, "tidal.dfsph_v0", nd * 16),
+            dfsph_v: storage_buffer(ctx, "tidal.dfsph_v", nd * 16),
+            dfsph_k: storage_buffer(ctx, "tidal.dfsph_k", nd * 4),
+            dfsph_src: storage_buffer(ctx, "tidal.dfsph_src", nd * 8),
+            dfsph_partials: storage_buffer(ctx, "tidal.dfsph_partials", nd.div_ceil(crate::cpu::dfsph::REDUCE_WG as u64) * 4),
+            dfsph_solve: storage_buffer(ctx, "tidal.dfsph_solve", 16),
+            dfsph_args: indirect_buffer(ctx, "tidal.dfsph_args", 24),
+            dfsph_args_on: storage_buffer(ctx, "tidal.dfsph_args_on", 16),
+            dfsph_stats: storage_buffer(ctx, "tidal.dfsph_stats", std::mem::size_of::<crate::gpu::types::DfsphStats>() as u64),
             scan_levels,
         }
     }
@@ -142,8 +193,8 @@ impl Buffers {
 /// renderer) reads before writing it. Adding state that lives across steps is one line here.
 /// (Sorted copies, cell tables, permutations and accelerations are rebuilt by every step.)
 /// `step_state` carries the controller's last dt into the next frame; `accel` holds the forces
-/// whose largest magnitude bounds the next substep.
-pub const CHECKPOINT: &[&str] = &["pos", "vel", "ids", "dens", "normal", "flags", "step_state", "accel"];
+/// whose largest magnitude bounds the next substep; `kappa` and `kappa_v` are DFSPH's warm starts.
+pub const CHECKPOINT: &[&str] = &["pos", "vel", "ids", "dens", "normal", "flags", "step_state", "accel", "kappa", "kappa_v"];
 
 /// A storage buffer that also holds indirect dispatch arguments.
 fn indirect_buffer(ctx: &GpuContext, label: &str, size: u64) -> wgpu::Buffer {

@@ -1,26 +1,32 @@
 //! The SPH simulation on the GPU. A substep is the controller (`timestep`, which picks dt on
 //! the GPU) and then the paper's stages (Figure 1): cells, sort, ranges, density, normals,
-//! forces, integrate, all dispatched with the controller's indirect arguments so the substeps
-//! recorded past the frame's end cost nothing. The particle buffers stay on the GPU; the
+//! forces, integrate, or DFSPH's (`Stage::DFSPH`: factor, normals, divergence, nonpressure,
+//! pressure in place of density and forces), all dispatched with the controller's indirect
+//! arguments so the substeps recorded past the frame's end cost nothing. The particle buffers stay on the GPU; the
 //! renderer binds them directly.
 
 pub mod boundary;
 pub mod buffers;
 pub mod cells;
 pub mod density;
+pub mod divergence;
+pub mod factor;
 pub mod forces;
 pub mod hybrid;
 pub mod integrate;
 pub mod memory;
+pub mod nonpressure;
 pub mod normals;
+pub mod pressure;
 pub mod ranges;
 pub mod setup;
+pub mod solve;
 pub mod sort;
 pub mod timestep;
 
 use crate::error::{Result, TidalError};
 use crate::gpu::timer::Recorder;
-use crate::gpu::types::{SimParams, StepCfg, StepState, WALL_TABLE_LEN};
+use crate::gpu::types::{DfsphStats, SimParams, StepCfg, StepState, SOLVER_DFSPH, WALL_TABLE_LEN};
 use crate::gpu::readback::{self, ReadbackBelt, Ticket};
 use crate::gpu::{shader, GpuContext, Kernel, Module};
 use crate::cpu::CpuSim;
@@ -42,11 +48,35 @@ pub enum Stage {
     Integrate,
     // The substep controller (adaptive time step), first in every substep.
     Timestep,
+    // DFSPH's own stages.
+    Factor,
+    Divergence,
+    Nonpressure,
+    Pressure,
 }
 
 impl Stage {
     pub const ALL: [Stage; 8] =
         [Stage::Timestep, Stage::Cells, Stage::Sort, Stage::Ranges, Stage::Density, Stage::Normals, Stage::Forces, Stage::Integrate];
+
+    /// DFSPH's substep (`DFSPH_STAGES` after the controller).
+    pub const DFSPH: [Stage; 10] = [
+        Stage::Timestep,
+        Stage::Cells,
+        Stage::Sort,
+        Stage::Ranges,
+        Stage::Factor,
+        Stage::Normals,
+        Stage::Divergence,
+        Stage::Nonpressure,
+        Stage::Pressure,
+        Stage::Integrate,
+    ];
+
+    /// The substep of `solver` (`SimParams::solver`), controller first.
+    pub fn of_solver(solver: u32) -> &'static [Stage] {
+        if solver == SOLVER_DFSPH { &Stage::DFSPH } else { &Stage::ALL }
+    }
 
     pub fn name(self) -> &'static str {
         match self {
@@ -58,6 +88,10 @@ impl Stage {
             Stage::Normals => "normals",
             Stage::Forces => "forces",
             Stage::Integrate => "integrate",
+            Stage::Factor => "factor",
+            Stage::Divergence => "divergence",
+            Stage::Nonpressure => "nonpressure",
+            Stage::Pressure => "pressure",
         }
     }
 }
@@ -105,6 +139,15 @@ struct GpuStages {
     forces: Kernel,
     integrate: Kernel,
     timestep: timestep::Timestep,
+    dfsph: Option<Box<DfsphStages>>,
+}
+
+/// DFSPH's own GPU stages.
+struct DfsphStages {
+    factor: Kernel,
+    divergence: solve::Solve,
+    nonpressure: nonpressure::Nonpressure,
+    pressure: solve::Solve,
 }
 
 /// Where the steps run: the GPU stages, or their CPU twins (whose state is uploaded into the
@@ -154,8 +197,6 @@ impl Simulation {
             Backend::Gpu => false,
             Backend::Auto => ctx.info.device_type == wgpu::DeviceType::Cpu,
         };
-        // DFSPH's GPU stages are not written yet: it runs on its CPU twins on every adapter.
-        let cpu = cpu || setup.params.solver == crate::gpu::types::SOLVER_DFSPH;
         let engine = if cpu {
             let mut twin = CpuSim::new(setup.params, setup.pos.clone(), setup.vel.clone()).with_boundary(&setup.boundary);
             twin.table = setup.table;
@@ -166,6 +207,7 @@ impl Simulation {
             let ranges = ranges::build(ctx, b)?;
             let (particles, levels) = sort.args(n as u32);
             let timestep = timestep::Timestep::new(ctx, b, n as u32, particles, ranges.args(setup.params.grid_dims[3]), &levels)?;
+            let dfsph = if setup.params.solver == SOLVER_DFSPH { Some(Box::new(DfsphStages::new(ctx, b, setup)?)) } else { None };
             Engine::Gpu(Box::new(GpuStages {
                 cells: cells::build(ctx, b)?,
                 sort,
@@ -175,6 +217,7 @@ impl Simulation {
                 forces: forces::build(ctx, b)?,
                 integrate: integrate::build(ctx, b)?,
                 timestep,
+                dfsph,
             }))
         };
         let mut sim = Simulation { params: setup.params, step_cfg, table: setup.table, steps: 0, buffers, engine };
@@ -185,25 +228,52 @@ impl Simulation {
         Ok(sim)
     }
 
-    /// DFSPH's statistics since the last call (the CPU twin's solves), or None for WCSPH.
+    /// DFSPH's statistics since the last call, or None for WCSPH: the CPU twin's, or on the GPU
+    /// the stats buffer (accumulated since the frame opened; read, waiting for the GPU, and
+    /// cleared). The frame driver reads the GPU's through the belt instead (`copy_solver_stats`).
+    pub fn take_solver_stats_now(&mut self, ctx: &GpuContext) -> Result<Option<crate::progress::SolverStats>> {
+        if self.params.solver != SOLVER_DFSPH {
+            return Ok(None);
+        }
+        if let Engine::Gpu(_) = &self.engine {
+            let v: Vec<DfsphStats> = readback::read_buffer(ctx, &self.buffers.dfsph_stats, 1)?;
+            ctx.queue.write_buffer(&self.buffers.dfsph_stats, 0, bytemuck::bytes_of(&<DfsphStats as bytemuck::Zeroable>::zeroed()));
+            return Ok(v.first().map(solver_stats));
+        }
+        Ok(self.take_solver_stats())
+    }
+
+    /// The CPU twin's DFSPH statistics since the last call; None for WCSPH and on the GPU
+    /// (whose statistics come back with the frame's readbacks: `copy_solver_stats`).
     pub fn take_solver_stats(&mut self) -> Option<crate::progress::SolverStats> {
         let Engine::Cpu(twin) = &mut self.engine else {
             return None;
         };
-        if twin.params.solver != crate::gpu::types::SOLVER_DFSPH {
+        if twin.params.solver != SOLVER_DFSPH {
             return None;
         }
         let t = twin.take_stats();
-        let n = t.steps.max(1) as f32;
-        Some(crate::progress::SolverStats {
+        Some(solver_stats(&DfsphStats {
             substeps: t.steps,
-            pressure_iterations_mean: t.pressure_iterations as f32 / n,
-            pressure_iterations_max: t.pressure_max,
-            divergence_iterations_mean: t.divergence_iterations as f32 / n,
-            divergence_iterations_max: t.divergence_max,
+            pressure_iterations: t.pressure_iterations,
+            pressure_max: t.pressure_max,
+            divergence_iterations: t.divergence_iterations,
+            divergence_max: t.divergence_max,
             density_error: t.density_error,
             divergence_error: t.divergence_error,
-        })
+            _pad0: 0,
+        }))
+    }
+
+    /// Records the copy of the GPU's DFSPH statistics of this frame into the belt (None for
+    /// WCSPH and on the CPU backend).
+    pub fn copy_solver_stats(&self, ctx: &GpuContext, enc: &mut wgpu::CommandEncoder, belt: &mut ReadbackBelt) -> Option<Ticket> {
+        match &self.engine {
+            Engine::Gpu(k) if k.dfsph.is_some() => {
+                Some(belt.copy_buffer(ctx, enc, &self.buffers.dfsph_stats, std::mem::size_of::<DfsphStats>() as u64))
+            }
+            _ => None,
+        }
     }
 
     /// Whether the steps run on the CPU twins.
@@ -226,7 +296,19 @@ impl Simulation {
         if stage == Stage::Sort {
             k.sort.encode_clears(rec.encoder(), &self.buffers);
         }
-        rec.pass(stage.name(), |pass| match stage {
+        let iters = self.params.max_iterations;
+        let b = &self.buffers;
+        let d = k.dfsph.as_deref();
+        if matches!(stage, Stage::Factor | Stage::Divergence | Stage::Nonpressure | Stage::Pressure) && d.is_none() {
+            return Err(TidalError::Other(format!("internal: DFSPH stage {} recorded on a WCSPH simulation", stage.name())));
+        }
+        rec.pass(stage.name(), |pass| match (stage, d) {
+            (Stage::Factor, Some(d)) => d.factor.dispatch(pass, n),
+            (Stage::Divergence, Some(d)) => d.divergence.encode(pass, b, iters),
+            (Stage::Nonpressure, Some(d)) => d.nonpressure.dispatch(pass, n),
+            (Stage::Pressure, Some(d)) => d.pressure.encode(pass, b, iters),
+            (Stage::Factor | Stage::Divergence | Stage::Nonpressure | Stage::Pressure, None) => {}
+            (stage, _) => match stage {
             Stage::Timestep => k.timestep.encode_direct(pass, n),
             Stage::Cells => k.cells.dispatch(pass, n),
             Stage::Sort => k.sort.encode(pass, n),
@@ -235,13 +317,15 @@ impl Simulation {
             Stage::Normals => k.normals.dispatch(pass, n),
             Stage::Forces => k.forces.dispatch(pass, n),
             Stage::Integrate => k.integrate.dispatch(pass, n),
+            Stage::Factor | Stage::Divergence | Stage::Nonpressure | Stage::Pressure => {}
+            },
         })
     }
 
     /// Records one full time step at the controller's current dt, stage by stage in the
     /// paper's order (no controller: tests and benchmarks of the stages).
     pub fn encode_step(&self, rec: &mut Recorder) -> Result<()> {
-        for stage in &Stage::ALL[1..] {
+        for stage in &Stage::of_solver(self.params.solver)[1..] {
             self.encode_stage(rec, *stage)?;
         }
         Ok(())
@@ -255,7 +339,9 @@ impl Simulation {
             upload_twin(rec.ctx(), &self.buffers, twin);
             return Ok(());
         }
-        for stage in [Stage::Cells, Stage::Sort, Stage::Ranges, Stage::Density, Stage::Normals] {
+        let dfsph = self.params.solver == SOLVER_DFSPH;
+        let density = if dfsph { Stage::Factor } else { Stage::Density };
+        for stage in [Stage::Cells, Stage::Sort, Stage::Ranges, density, Stage::Normals] {
             self.encode_stage(rec, stage)?;
         }
         let b = &self.buffers;
@@ -264,6 +350,11 @@ impl Simulation {
         enc.copy_buffer_to_buffer(&b.pos_s, 0, &b.pos, 0, n * 16);
         enc.copy_buffer_to_buffer(&b.vel_s, 0, &b.vel, 0, n * 16);
         enc.copy_buffer_to_buffer(&b.ids_s, 0, &b.ids, 0, n * 4);
+        if dfsph {
+            // The warm starts, gathered into the sorted order by the factor stage (the twin's `analyse`).
+            enc.copy_buffer_to_buffer(&b.dfsph_kw, 0, &b.kappa, 0, n * 4);
+            enc.copy_buffer_to_buffer(&b.dfsph_kvw, 0, &b.kappa_v, 0, n * 4);
+        }
         Ok(())
     }
 
@@ -273,7 +364,16 @@ impl Simulation {
         let args = &self.buffers.step_args;
         let p = timestep::slot_offset(timestep::SLOT_PARTICLES);
         let c = timestep::slot_offset(timestep::SLOT_CELLS);
-        rec.pass(stage.name(), |pass| match stage {
+        let iters = self.params.max_iterations;
+        let b = &self.buffers;
+        let d = k.dfsph.as_deref();
+        rec.pass(stage.name(), |pass| match (stage, d) {
+            (Stage::Factor, Some(d)) => d.factor.dispatch_indirect(pass, args, p),
+            (Stage::Divergence, Some(d)) => d.divergence.encode(pass, b, iters),
+            (Stage::Nonpressure, Some(d)) => d.nonpressure.dispatch_indirect(pass, args, p),
+            (Stage::Pressure, Some(d)) => d.pressure.encode(pass, b, iters),
+            (Stage::Factor | Stage::Divergence | Stage::Nonpressure | Stage::Pressure, None) => {}
+            (stage, _) => match stage {
             Stage::Timestep => k.timestep.encode(pass, args),
             Stage::Cells => k.cells.dispatch_indirect(pass, args, p),
             Stage::Sort => {
@@ -285,6 +385,8 @@ impl Simulation {
             Stage::Normals => k.normals.dispatch_indirect(pass, args, p),
             Stage::Forces => k.forces.dispatch_indirect(pass, args, p),
             Stage::Integrate => k.integrate.dispatch_indirect(pass, args, p),
+            Stage::Factor | Stage::Divergence | Stage::Nonpressure | Stage::Pressure => {}
+            },
         })
     }
 
@@ -296,7 +398,13 @@ impl Simulation {
                 twin.begin_frame();
                 Ok(())
             }
-            Engine::Gpu(k) => rec.pass(Stage::Timestep.name(), |pass| k.timestep.encode_begin(pass)),
+            Engine::Gpu(k) => {
+                if k.dfsph.is_some() {
+                    // The frame's solver statistics start from zero.
+                    rec.encoder().clear_buffer(&self.buffers.dfsph_stats, 0, None);
+                }
+                rec.pass(Stage::Timestep.name(), |pass| k.timestep.encode_begin(pass))
+            }
         }
     }
 
@@ -323,7 +431,7 @@ impl Simulation {
             if !(i == 0 && keys_uploaded) {
                 self.encode_stage_indirect(rec, k, Stage::Cells)?;
             }
-            for stage in &Stage::ALL[2..] {
+            for stage in &Stage::of_solver(self.params.solver)[2..] {
                 self.encode_stage_indirect(rec, k, *stage)?;
             }
         }
@@ -478,6 +586,49 @@ impl Simulation {
         ctx.queue.write_buffer(&self.buffers.pos, 0, bytemuck::cast_slice(pos));
         ctx.queue.write_buffer(&self.buffers.vel, 0, bytemuck::cast_slice(vel));
         ctx.queue.write_buffer(&self.buffers.ids, 0, bytemuck::cast_slice(&ids));
+    }
+}
+
+impl DfsphStages {
+    /// Builds the kernels and uploads the boundary particles (binned on the host at setup, as
+    /// `cpu::dfsph::Boundary::new` does) and the solves' dispatch sizes.
+    fn new(ctx: &GpuContext, b: &Buffers, setup: &SimSetup) -> Result<DfsphStages> {
+        let p = &setup.params;
+        let d = DfsphStages {
+            factor: factor::build(ctx, b)?,
+            divergence: divergence::build(ctx, b)?,
+            nonpressure: nonpressure::Nonpressure::new(ctx, b, p)?,
+            pressure: pressure::build(ctx, b)?,
+        };
+        if setup.boundary.len() != p.num_boundary as usize {
+            return Err(TidalError::Other(format!("internal: {} boundary particles, params say {}", setup.boundary.len(), p.num_boundary)));
+        }
+        let bnd = crate::cpu::dfsph::Boundary::new(p, &setup.boundary);
+        ctx.queue.write_buffer(&b.bnd_pos, 0, bytemuck::cast_slice(&bnd.pos));
+        ctx.queue.write_buffer(&b.bnd_vel, 0, bytemuck::cast_slice(&bnd.vel));
+        if !bnd.ranges.is_empty() {
+            ctx.queue.write_buffer(&b.bnd_ranges, 0, bytemuck::cast_slice(&bnd.ranges));
+        }
+        let on = d.pressure.args_on(p.num_particles);
+        if d.divergence.args_on(p.num_particles) != on {
+            return Err(TidalError::Other("internal: the two DFSPH solves dispatch differently".into()));
+        }
+        ctx.queue.write_buffer(&b.dfsph_args_on, 0, bytemuck::cast_slice(&on));
+        Ok(d)
+    }
+}
+
+/// `SolverStats` (means per substep) of summed DFSPH statistics.
+pub fn solver_stats(t: &DfsphStats) -> crate::progress::SolverStats {
+    let n = t.substeps.max(1) as f32;
+    crate::progress::SolverStats {
+        substeps: t.substeps,
+        pressure_iterations_mean: t.pressure_iterations as f32 / n,
+        pressure_iterations_max: t.pressure_max,
+        divergence_iterations_mean: t.divergence_iterations as f32 / n,
+        divergence_iterations_max: t.divergence_max,
+        density_error: t.density_error,
+        divergence_error: t.divergence_error,
     }
 }
 

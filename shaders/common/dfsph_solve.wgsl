@@ -52,9 +52,6 @@ struct SolveState {
 
 var<workgroup> tile: array<f32, REDUCE_WG>;
 
-// Relaxation of the Jacobi update (cpu::dfsph::pressure::OMEGA).
-const OMEGA: f32 = 0.5;
-
 fn set_dfsph_slot(slot: u32, on: bool) {
     let i = 3u * slot;
     if (on) {
@@ -166,11 +163,12 @@ fn solve_update(i: u32) -> vec3<f32> {
     return dfsph_v0[i].xyz - dt * (d + boundary_pressure(ki, db));
 }
 
-// The Jacobi step of kappa for residual r: k <- max(0, k + OMEGA r alpha / dt^2).
+// The Jacobi step of kappa for residual r: k <- max(0, k + DFSPH_OMEGA r alpha / dt^2)
+// (DFSPH_OMEGA: the prelude's cpu::dfsph::pressure::OMEGA).
 fn relax(i: u32, r: f32) {
     let dt = time_step();
     let step = dfsph_fa[i].y / (dt * dt);
-    dfsph_k[i] = max(dfsph_k[i] + OMEGA * r * step, 0.0);
+    dfsph_k[i] = max(dfsph_k[i] + DFSPH_OMEGA * r * step, 0.0);
 }
 
 // This workgroup's sum of `e` in the twin's tree order, into its partial (all threads call it).

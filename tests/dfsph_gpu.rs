@@ -354,3 +354,29 @@ fn render_tiny_on_the_gpu_backend_reports_dfsph_iterations() {
     assert!(iters > 0.0, "{line}");
     assert!(!text.contains("CPU twin"), "GPU backend: {text}");
 }
+
+#[test]
+fn dfsph_gpu_checkpoint_restores_the_warm_starts_bit_for_bit() {
+    let ctx = ctx();
+    let setup = moving_setup();
+    let mut a = Simulation::new(&ctx, &setup).unwrap();
+    gpu_frame(&ctx, &mut a);
+    let saved = a.save_state(&ctx).unwrap();
+    let names: Vec<&str> = saved.iter().map(|(n, _)| n.as_str()).collect();
+    assert!(names.contains(&"kappa") && names.contains(&"kappa_v"), "{names:?}");
+    let kappa = &saved.iter().find(|(n, _)| n == "kappa").unwrap().1;
+    assert!(bytemuck::cast_slice::<u8, f32>(kappa).iter().any(|&k| k > 0.0), "the warm start is not trivial");
+    gpu_frame(&ctx, &mut a);
+    let mut b = Simulation::new(&ctx, &setup).unwrap();
+    b.restore_state(&ctx, &saved, a.steps).unwrap();
+    gpu_frame(&ctx, &mut b);
+    let (sa, sb) = (a.read_state(&ctx).unwrap(), b.read_state(&ctx).unwrap());
+    assert!(sa.pos == sb.pos && sa.vel == sb.vel && sa.dens == sb.dens, "a restored run continues bit for bit");
+    // Without the warm starts the continuation differs: the check above can fail.
+    let mut c = Simulation::new(&ctx, &setup).unwrap();
+    let cold: Vec<(String, Vec<u8>)> =
+        saved.iter().map(|(n, v)| (n.clone(), if n.starts_with("kappa") { vec![0u8; v.len()] } else { v.clone() })).collect();
+    c.restore_state(&ctx, &cold, a.steps).unwrap();
+    gpu_frame(&ctx, &mut c);
+    assert!(c.read_state(&ctx).unwrap().vel != sa.vel, "the warm starts matter");
+}

@@ -66,9 +66,12 @@ impl Rng {
     }
 }
 
+/// Positions, velocities and the two warm starts of a perturbed state.
+type State = (Vec<[f32; 4]>, Vec<[f32; 4]>, Vec<f32>, Vec<f32>);
+
 /// The lattice jittered by up to 0.3 spacings (inside the domain), velocities up to 0.5 m/s
 /// per component, warm starts up to 0.2 m^2/s^2.
-fn perturbed(setup: &SimSetup, seed: u64) -> (Vec<[f32; 4]>, Vec<[f32; 4]>, Vec<f32>, Vec<f32>) {
+fn perturbed(setup: &SimSetup, seed: u64) -> State {
     let p = &setup.params;
     let mut rng = Rng(seed);
     let j = 0.3 * p.spacing;
@@ -77,8 +80,8 @@ fn perturbed(setup: &SimSetup, seed: u64) -> (Vec<[f32; 4]>, Vec<[f32; 4]>, Vec<
         .iter()
         .map(|x| {
             let mut y = *x;
-            for a in 0..3 {
-                y[a] = (y[a] + rng.range(-j, j)).clamp(p.domain_min[a] + 1e-4, p.domain_max[a] - 1e-4);
+            for (a, c) in y.iter_mut().enumerate().take(3) {
+                *c = (*c + rng.range(-j, j)).clamp(p.domain_min[a] + 1e-4, p.domain_max[a] - 1e-4);
             }
             y
         })
@@ -379,4 +382,17 @@ fn dfsph_gpu_checkpoint_restores_the_warm_starts_bit_for_bit() {
     c.restore_state(&ctx, &cold, a.steps).unwrap();
     gpu_frame(&ctx, &mut c);
     assert!(c.read_state(&ctx).unwrap().vel != sa.vel, "the warm starts matter");
+}
+
+#[test]
+fn every_dfsph_stage_has_its_shader_host_file_twin_and_timing_row() {
+    let names: Vec<&str> = Stage::DFSPH[1..].iter().map(|s| s.name()).collect();
+    assert_eq!(names, tidal::sim::DFSPH_STAGES, "Stage::DFSPH is the twin's timing rows");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    for name in names {
+        assert!(tidal::gpu::shader::FILES.iter().any(|f| f.path == format!("sim/{name}")), "shaders/sim/{name}.wgsl");
+        assert!(root.join(format!("src/sim/{name}.rs")).exists(), "src/sim/{name}.rs");
+        let twin = root.join(format!("src/cpu/dfsph/{name}.rs")).exists() || root.join(format!("src/cpu/{name}.rs")).exists();
+        assert!(twin, "a CPU twin of {name}");
+    }
 }

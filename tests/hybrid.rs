@@ -5,7 +5,9 @@ use std::process::Command;
 
 fn render(mode: &str, dir: &std::path::Path) -> String {
     let o = Command::new(env!("CARGO_BIN_EXE_tidal"))
-        .args(["render", "tiny", "--progress", "plain", "--frames", "6", "--export", "ply", "--hashing", mode, "--out"])
+        // Hybrid hashing runs the GPU stages: every mode is pinned to them, so the modes differ only in hashing.
+        .args(["render", "tiny", "--progress", "plain", "--frames", "6", "--export", "ply", "--hashing", mode])
+        .args(["--set", "simulation.backend=\"gpu\"", "--out"])
         .arg(dir)
         .output()
         .unwrap();

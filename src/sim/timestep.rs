@@ -14,9 +14,11 @@ use crate::error::{Result, TidalError};
 use crate::gpu::types::{SimParams, StepCfg, StepState};
 use crate::gpu::{GpuContext, Kernel, Module};
 
-/// Most substeps recorded into one command buffer. A substep records about 20 dispatches in
-/// 8 passes; 32 of them keep a chunk's command buffer to a few MB at most, and the host waits
-/// for a chunk before recording the one after next, so memory does not grow with substeps.
+/// Most substeps recorded into one command buffer. A WCSPH substep records about 20 dispatches
+/// in 8 passes; a DFSPH substep about 20 plus 3 per iteration slot of each solve (606 more at
+/// `max_iterations` = 100, `sim::solve`). 32 of them keep a chunk's command buffer to a few MB
+/// at most, and the host waits for a chunk before recording the one after next, so memory does
+/// not grow with substeps.
 pub const MAX_CHUNK: u32 = 32;
 
 /// Indirect-argument slots (three u32 each): 0 the next `reduce`, 1 the per-particle stages,

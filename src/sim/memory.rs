@@ -13,6 +13,11 @@ pub const GPU_PER_PARTICLE: u64 = 6 * 16 + 8 + 6 * 4;
 /// Bytes per grid cell: count, offset, cursor (u32), ranges (vec2<u32>), plus the scan's block
 /// sums (under 1 byte per cell, rounded up to 1).
 pub const GPU_PER_CELL: u64 = 3 * 4 + 8 + 1;
+/// DFSPH's extra bytes per particle (kappa, kappa_v, the solves' velocities and work arrays),
+/// per boundary particle (position, velocity) and per grid cell (the boundary's ranges).
+pub const DFSPH_PER_PARTICLE: u64 = 84;
+pub const DFSPH_PER_BOUNDARY: u64 = 32;
+pub const DFSPH_PER_CELL: u64 = 8;
 /// Bytes per pixel of the render targets, the largest renderer (the fluid passes: two atomic
 /// splat buffers, two depth, two thickness, normals, background and colour images).
 pub const GPU_PER_PIXEL: u64 = 2 * 4 + 2 * 4 + 4 + 2 * 4 + 8 + 8 + 4;
@@ -75,11 +80,20 @@ impl MemoryEstimate {
         let grid_key = format!("domain and {res} ({cells} cells)");
         let image_key = format!("render.width x render.height = {w} x {h}");
         let part = |what: &'static str, key: &str, v: Option<u64>| v.map(|b| (what, key.to_string(), b)).ok_or_else(|| too_big(what, res));
-        let gpu = vec![
+        let mut gpu = vec![
             part("particle buffers", &particles_key, mul(n, GPU_PER_PARTICLE))?,
             part("grid", &grid_key, mul(cells, GPU_PER_CELL))?,
             part("render targets", &image_key, mul(pixels, GPU_PER_PIXEL))?,
         ];
+        if scene.simulation.solver == crate::scene::Solver::Dfsph {
+            let s = scene.spacing();
+            let d = &scene.domain;
+            let nb = super::boundary::box_count(d.min, d.max, s, super::boundary::layers_for(scene.smoothing_radius(), s));
+            let bytes = mul(n, DFSPH_PER_PARTICLE)
+                .and_then(|a| mul(nb, DFSPH_PER_BOUNDARY).and_then(|b| a.checked_add(b)))
+                .and_then(|a| mul(cells, DFSPH_PER_CELL).and_then(|c| a.checked_add(c)));
+            gpu.push(part("DFSPH buffers", &format!("{particles_key}, {nb} boundary particles"), bytes)?);
+        }
         // Staging: two frames in flight, each with its image and a particle state.
         let staging = mul(pixels, 4).and_then(|i| mul(n, STATE_PER_PARTICLE).and_then(|s| i.checked_add(s))).and_then(|b| mul(b, 2));
         // The writers' queues hold up to 3 frames per thread (two waiting, one in work).

@@ -164,8 +164,10 @@ fn stop_run(seed: u64, signals: &[i32], video: bool) -> (tempfile::TempDir, Outp
     std::thread::sleep(Duration::from_millis(rng.below(400)));
     for (i, &sig) in signals.iter().enumerate() {
         if i > 0 {
-            // Soon enough that the frame in flight is not done yet.
-            std::thread::sleep(Duration::from_millis(5 + rng.below(15)));
+            // Soon enough that the frame in flight is not done yet (a frame of `tiny` takes
+            // several hundred ms here), late enough that the first was taken: two equal signals
+            // pending together are delivered once.
+            std::thread::sleep(Duration::from_millis(50 + rng.below(50)));
         }
         kill(child.id(), sig);
     }

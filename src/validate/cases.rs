@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 
 use image::RgbImage;
 
-use super::measure::{column_height, front, gauge, interpolate, max_speed, pool_surface};
+use super::measure::{boundary_forces, boundary_loads, column_height, continuum_loads, front, gauge, interpolate, mass_depth, max_speed, pool_surface, wall_pressures};
 use super::runner::simulate;
 use super::{data, Case, CaseReport, Check, Curve, CurveKind, Report, Size};
 use crate::chart::{Axis, LineChart, Mark};
@@ -89,21 +89,22 @@ fn dam_break(ctx: &GpuContext, solver: &str, size: Size) -> Result<CaseReport> {
     let mut r = report(Case::DamBreak, &scene, &info, frames);
     // Table 2, gated for T >= 1.19 (earlier points mostly reflect the release: SOURCES.md 6).
     let table2 = data::pairs(data::MM_FRONT, 0, 1);
-    let mut worst: f64 = 0.0;
-    let mut sq = (0.0, 0usize);
-    for &(t, ze) in table2.iter().filter(|p| p.0 >= 1.19) {
-        if let Some(zs) = interpolate(&z, t) {
-            let e = (zs - ze) / ze;
-            worst = worst.max(e.abs());
-            sq = (sq.0 + e * e, sq.1 + 1);
-        }
-    }
-    r.checks.push(Check::at_most(format!("front vs Table 2 (T >= 1.19, {} points): max |Z - Z_exp| / Z_exp", sq.1), worst, 0.10));
-    r.checks.push(Check::at_most("front vs Table 2: RMS of the relative errors", (sq.0 / sq.1.max(1) as f64).sqrt(), 0.06));
-    let gated = table2.iter().filter(|p| p.0 >= 1.19).count();
-    r.checks.push(Check { what: format!("Table 2 points compared (of {gated})"), value: sq.1 as f64, limit: format!("= {gated}"), pass: sq.1 == gated, gate: true });
-    // 1e-3 a: float rounding of the front at release, where Z = 1 exactly.
-    r.checks.push(Check::at_most("front beyond Ritter's inviscid bound Z = 1 + 2T (max Z - 1 - 2T)", ritter_excess, 1e-3));
+    let gated: Vec<(f64, f64)> = table2.iter().copied().filter(|p| p.0 >= 1.19).collect();
+    let (worst, rms, compared) = front_errors(&z, &gated, 0.0);
+    r.checks.push(Check::at_most(format!("front vs Table 2 (T >= 1.19, {compared} points): max |Z - Z_exp| / Z_exp"), worst, 0.10));
+    r.checks.push(Check::at_most("front vs Table 2: RMS of the relative errors", rms, 0.06));
+    r.checks.push(Check { what: format!("Table 2 points compared (of {})", gated.len()), value: compared as f64, limit: format!("= {}", gated.len()), pass: compared == gated.len(), gate: true });
+    // The experiment's clock: its release is not instantaneous, so its t = 0 is not the instant
+    // the column is free (SOURCES.md 6). The least-squares time offset of tidal's front against
+    // the gated points says how much of the error a later origin explains (reported only), and
+    // the same tolerances are checked with the offset Lethe's published comparison with this
+    // table uses, T_exp = T + 0.175 (chaos-polymtl/lethe, examples/multiphysics/dam-break/
+    // dam-break-2d.py, `time_correction`): fixed by another code's authors, not fitted here.
+    let best = best_offset(&z, &gated);
+    r.checks.push(Check::report("least-squares time offset of tidal's front, T_exp - T (Table 2, T >= 1.19)", best));
+    let (worst_l, rms_l, _) = front_errors(&z, &gated, LETHE_OFFSET);
+    r.checks.push(Check::at_most("front vs Table 2, Lethe's origin T_exp = T + 0.175: max relative error", worst_l, 0.10));
+    r.checks.push(Check::at_most("front vs Table 2, Lethe's origin: RMS of the relative errors", rms_l, 0.06));
     let table6 = data::pairs(data::MM_HEIGHT, 0, 1);
     let mut hworst: f64 = 0.0;
     let mut hn = 0;
@@ -128,7 +129,9 @@ fn dam_break(ctx: &GpuContext, solver: &str, size: Size) -> Result<CaseReport> {
     ungate_paper_solver(&mut r, &["Ritter"]);
     let label = r.solver.clone();
     let tmax = z.last().map(|p| p.0).unwrap_or(3.4);
+    let shifted: Vec<(f64, f64)> = z.iter().map(|&(t, x)| (t + LETHE_OFFSET, x)).filter(|p| p.0 <= tmax).collect();
     r.curves.push(curve("front", format!("tidal {label}"), CurveKind::Simulated, z));
+    r.curves.push(curve("front", format!("tidal {label}, T + 0.175 (Lethe's origin)"), CurveKind::Simulated, shifted));
     r.curves.push(curve("front", "Martin & Moyce 1952, Table 2", CurveKind::Measured, table2));
     let fig3: Vec<(f64, f64)> =
         data::rows(data::MM_FIG3).into_iter().filter(|r| (r[0] - MM_A).abs() < 1e-4 && r[1] <= tmax).map(|r| (r[1], r[2])).collect();
@@ -137,6 +140,36 @@ fn dam_break(ctx: &GpuContext, solver: &str, size: Size) -> Result<CaseReport> {
     r.curves.push(curve("height", format!("tidal {label}"), CurveKind::Simulated, h));
     r.curves.push(curve("height", "Martin & Moyce 1952, Table 6", CurveKind::Measured, table6));
     Ok(r)
+}
+
+/// Lethe's time origin for Martin & Moyce's Table 2 (T added to the simulation's T).
+const LETHE_OFFSET: f64 = 0.175;
+
+/// Relative errors of a simulated front `z` (T, Z) against measured points, with the simulated
+/// time shifted by `offset` (tidal's front at T - offset is compared with the point at T): the
+/// largest, the RMS and the number of points inside the simulated range.
+fn front_errors(z: &[(f64, f64)], points: &[(f64, f64)], offset: f64) -> (f64, f64, usize) {
+    let (mut worst, mut sq, mut n) = (0.0f64, 0.0, 0usize);
+    for &(t, ze) in points {
+        if let Some(zs) = interpolate(z, t - offset) {
+            let e = (zs - ze) / ze;
+            worst = worst.max(e.abs());
+            sq += e * e;
+            n += 1;
+        }
+    }
+    (worst, (sq / n.max(1) as f64).sqrt(), n)
+}
+
+/// The time offset (in T, from -0.5 to 0.5 by 0.005) that minimises the RMS relative error of
+/// `front_errors`.
+fn best_offset(z: &[(f64, f64)], points: &[(f64, f64)]) -> f64 {
+    (-100..=100)
+        .map(|k| f64::from(k) * 0.005)
+        .map(|o| (o, front_errors(z, points, o)))
+        .filter(|(_, e)| e.2 == points.len())
+        .min_by(|a, b| a.1 .1.total_cmp(&b.1 .1))
+        .map_or(f64::NAN, |(o, _)| o)
 }
 
 /// The paper's WCSPH is shown side by side with the default solver: its numbers against
@@ -213,28 +246,75 @@ fn energy(ctx: &GpuContext, solver: &str, size: Size) -> Result<CaseReport> {
 }
 
 /// A pool 0.25 m deep released at rest: after 1 s every particle is slower than 2 cm/s, none
-/// stands more than one spacing above the free surface, the bottom pressure (the pressure
-/// profile's linear fit at the floor) is within 2 % of rho g H, and the profile follows
-/// rho g d. Quick: 8 x 20 x 8 lattice (s = 12.5 mm); full: 24 x 30 x 24 (s = 8.3 mm).
+/// stands more than one spacing above the free surface, the bottom pressure is within 2 % of
+/// rho g H, and the pressure on the side walls follows rho g d. Quick: 8 x 20 x 8 lattice
+/// (s = 12.5 mm); full: 24 x 30 x 24 (s = 8.3 mm).
+///
+/// Pressure is measured as a gauge on the wall measures it: the force of the fluid on the floor
+/// over the floor's area, and on the four side walls in bands of 2 rows (quick) or 3 rows (full)
+/// over the bands' area, averaged over the last 0.2 s (5 frames), from the read-back state
+/// alone (positions, densities, pressures):
+/// - DFSPH: on its boundary particles (`measure::boundary_forces`, the reaction of the
+///   solves' pressure term);
+/// - WCSPH: the reaction of its continuum walls' push (`measure::continuum_loads`).
+///
+/// The particles' own pressures are not what a gauge reads on the disordered packing the lattice
+/// melts into (docs/physics.md, "Bottom pressure"): their centre-line fit at the floor is
+/// reported, not gated. The reference is the weight of the fluid above per area, rho0 g d with
+/// d the depth of that fluid at rest density (`measure::mass_depth`); at the floor d = H = N m /
+/// (rho0 A).
 fn hydrostatic(ctx: &GpuContext, solver: &str, size: Size) -> Result<CaseReport> {
-    let (layers, across) = match size {
-        Size::Quick => (20.0, 8.0),
-        Size::Full => (30.0, 24.0),
+    let (layers, across, rows) = match size {
+        Size::Quick => (20.0, 8.0, 2.0),
+        Size::Full => (30.0, 24.0, 3.0),
     };
     let depth = 0.25f64;
     let s = depth / layers;
     let w = across * s;
     let frames = 21;
+    let averaged = 5;
     let text = format!(
         "name = \"hydrostatic\"\n[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [{w}, 0.35, {w}]\n\
          [[fluid]]\nmin = [0.0, 0.0, 0.0]\nmax = [{w}, {depth}, {w}]\n[simulation]\nspacing = {s}\n\
          [output]\nfps = 20.0\nframes = {frames}\n"
     );
     let scene = Scene::from_toml_str(&text, "validate:hydrostatic", &overrides(solver))?;
+    let dfsph = solver_of(&scene) == "dfsph";
     let mut speeds = Vec::new();
     let mut last = None;
+    // Sums over the averaged frames: bottom pressure, per band (y, p, reference depth), and the
+    // particles' own pressure fitted at the floor.
+    let (mut bottom_sum, mut sph_sum) = (0.0f64, 0.0f64);
+    let mut bands: Vec<(f64, f64, f64)> = Vec::new();
+    let mut top = None;
+    let mut bnd = None;
     let info = simulate(ctx, &scene, frames, |f, t, info, st| {
         speeds.push((t, max_speed(&st.vel)));
+        if f + averaged >= frames {
+            let (mass, rho0) = (f64::from(info.params.mass), f64::from(info.params.rest_density));
+            let loads = if dfsph {
+                let b = bnd.get_or_insert_with(|| crate::cpu::dfsph::Boundary::new(&info.params, &info.boundary));
+                let kappa: Vec<f32> = st.dens.iter().map(|d| d[1] / info.params.rest_density).collect();
+                boundary_loads(&b.pos, &boundary_forces(&info.params, &st.pos, &kappa, b))
+            } else {
+                continuum_loads(&info.params, &info.table, &st.pos, &st.dens)
+            };
+            // Bands up to the lower of the free surface and H, fixed at the first averaged frame.
+            let top = *top.get_or_insert_with(|| {
+                let h = st.pos.len() as f64 * mass / rho0 / (w * w);
+                pool_surface(&st.pos, 0.0, info.spacing).0.min(h)
+            });
+            let (bottom, prof) = wall_pressures(&loads, w, w, 0.0, rows * f64::from(info.spacing), top);
+            bottom_sum += bottom;
+            if bands.is_empty() {
+                bands = prof.iter().map(|&(y, _)| (y, 0.0, 0.0)).collect();
+            }
+            for (acc, (y, p)) in bands.iter_mut().zip(prof) {
+                acc.1 += p;
+                acc.2 += mass_depth(&st.pos, y, mass, rho0, w * w);
+            }
+            sph_sum += linear_fit(&centre_line(info, st, w)).0;
+        }
         if f + 1 == frames {
             last = Some((info.clone(), st.clone()));
         }
@@ -244,34 +324,47 @@ fn hydrostatic(ctx: &GpuContext, solver: &str, size: Size) -> Result<CaseReport>
     let Some((info, st)) = last else { return Ok(r) };
     let rho0 = f64::from(info.params.rest_density);
     let g = f64::from(info.params.gravity[1]).abs();
-    let hh = f64::from(info.params.h);
+    let n = averaged.min(frames) as f64;
+    let hmass = st.pos.len() as f64 * f64::from(info.params.mass) / rho0 / (w * w);
     let (surface, above) = pool_surface(&st.pos, 0.0, info.spacing);
+    let rgh = rho0 * g * hmass;
+    // (reference depth d, measured p) per band.
+    let profile: Vec<(f64, f64)> = bands.iter().map(|&(_, p, d)| (d / n, p / n)).collect();
+    let bottom = bottom_sum / n;
+    let dev = profile.iter().map(|&(d, p)| (p - rho0 * g * d).abs()).fold(0.0, f64::max) / rgh;
+    r.checks.push(Check::at_most("largest speed after 1 s, m/s", speeds.last().map(|p| p.1).unwrap_or(0.0), 0.02));
+    r.checks.push(Check::at_most("highest particle above the free surface / spacing", above / f64::from(info.spacing), 1.0));
+    r.checks.push(Check::at_most("|bottom pressure - rho g H| / (rho g H) (floor force / area, last 0.2 s)", (bottom - rgh).abs() / rgh, 0.02));
+    r.checks.push(Check::at_most(format!("side walls: max |p(d) - rho g d| / (rho g H), {} bands of {rows} rows", profile.len()), dev, 0.05));
+    r.checks.push(Check::report("particles' own SPH pressure, centre-line fit at the floor / (rho g H)", sph_sum / n / rgh));
+    r.checks.push(Check::report("free surface (median column top) / H, H = N m / (rho0 A)", surface / hmass));
+    ungate_paper_solver(&mut r, &[]);
+    let s = r.solver.clone();
+    r.curves.push(curve("pressure", format!("tidal {s}, side walls"), CurveKind::Simulated, profile.iter().map(|&(d, p)| (d, p / 1000.0)).collect()));
+    r.curves.push(curve("pressure", format!("tidal {s}, floor"), CurveKind::Measured, vec![(hmass, bottom / 1000.0)]));
+    r.curves.push(curve("pressure", "rho g d", CurveKind::Analytical, vec![(0.0, 0.0), (hmass, rgh / 1000.0)]));
+    r.curves.push(curve("settling", format!("tidal {s}"), CurveKind::Simulated, speeds));
+    Ok(r)
+}
+
+/// The particles' own pressures: their Shepard interpolation (`measure::gauge`, SOURCES.md
+/// section 5) at points down the pool's centre line one spacing apart, where the kernel support
+/// is inside the fluid (wetted fraction above 0.75), as (y, p).
+fn centre_line(info: &super::runner::RunInfo, st: &crate::sim::GpuState, w: f64) -> Vec<(f64, f64)> {
+    let hh = f64::from(info.params.h);
     let mass = f64::from(info.params.mass);
-    // The profile down the pool's centre line, where the kernel support is inside the fluid.
+    let (surface, _) = pool_surface(&st.pos, 0.0, info.spacing);
     let mut profile = Vec::new();
     let mut y = hh;
     while y <= surface - hh {
         if let Some((p, wet)) = gauge(&st.pos, &st.dens, [w / 2.0, y, w / 2.0], hh, mass) {
             if wet > 0.75 {
-                profile.push((surface - y, p));
+                profile.push((y, p));
             }
         }
         y += f64::from(info.spacing);
     }
-    let (a, b) = linear_fit(&profile);
-    let bottom = a + b * surface;
-    let rgh = rho0 * g * surface;
-    let dev = profile.iter().map(|&(d, p)| (p - rho0 * g * d).abs()).fold(0.0, f64::max) / rgh;
-    r.checks.push(Check::at_most("largest speed after 1 s, m/s", speeds.last().map(|p| p.1).unwrap_or(0.0), 0.02));
-    r.checks.push(Check::at_most("highest particle above the free surface / spacing", above / f64::from(info.spacing), 1.0));
-    r.checks.push(Check::at_most("|bottom pressure - rho g H| / (rho g H)", (bottom - rgh).abs() / rgh, 0.02));
-    r.checks.push(Check::at_most(format!("profile: max |p(d) - rho g d| / (rho g H), {} gauges", profile.len()), dev, 0.05));
-    ungate_paper_solver(&mut r, &[]);
-    let s = r.solver.clone();
-    r.curves.push(curve("pressure", format!("tidal {s}"), CurveKind::Simulated, profile.iter().map(|&(d, p)| (d, p / 1000.0)).collect()));
-    r.curves.push(curve("pressure", "rho g d", CurveKind::Analytical, vec![(0.0, 0.0), (surface, rgh / 1000.0)]));
-    r.curves.push(curve("settling", format!("tidal {s}"), CurveKind::Simulated, speeds));
-    Ok(r)
+    profile
 }
 
 /// Least-squares line y = a + b x through the points.
@@ -293,7 +386,7 @@ fn chart_axes(chart: &str) -> (&'static str, &'static str, &'static str) {
         "front" => ("Dam break (Martin & Moyce 1952, n^2 = 2): surge front", "T = t sqrt(2g/a)", "Z = x / a"),
         "height" => ("Dam break (Martin & Moyce 1952, n^2 = 2): residual column", "tau = t sqrt(g/a)", "H = eta / (2a)"),
         "energy" => ("Dam break in a closed tank: energy / initial energy", "t [s]", "E / E0"),
-        "pressure" => ("Pool at rest after 1 s: pressure against depth", "depth d [m]", "p [kPa]"),
+        "pressure" => ("Pool after 1 s: wall pressure (fluid force / area) against depth", "depth d = weight above / (rho0 g A) [m]", "p [kPa]"),
         "settling" => ("Pool released at rest: largest speed", "t [s]", "max |v| [m/s]"),
         _ => ("", "x", "y"),
     }

@@ -64,6 +64,112 @@ pub fn gauge(pos: &[[f32; 4]], dens: &[[f32; 2]], x: [f64; 3], h: f64, mass: f64
     (den > 0.0).then(|| (num / den, mass * k * den))
 }
 
+/// The force (N) the fluid exerts on each boundary particle of `bnd` (in `bnd.pos`'s order):
+/// the reaction of DFSPH's pressure term on the walls, `F_b = sum_i m kappa_i V grad W(x_i - x_b)`
+/// with `V = m / rho0`, as `cpu::dfsph::wall_force` sums it for chosen walls (docs/physics.md,
+/// "Bottom pressure"). It needs only a read-back state: positions and `kappa_i = p_i / rho0`,
+/// the pressure DFSPH writes (the constant-density solve's kappa; the divergence solve's is not
+/// read back). Summed over the boundary particles of one wall face in a band and divided by
+/// the band's area it is what a pressure gauge on that wall reads.
+pub fn boundary_forces(p: &crate::gpu::types::SimParams, pos: &[[f32; 4]], kappa: &[f32], bnd: &crate::cpu::dfsph::Boundary) -> Vec<[f64; 3]> {
+    let vol = f64::from(p.mass / p.rest_density);
+    let mut f = vec![[0.0f64; 3]; bnd.pos.len()];
+    for (x, &k) in pos.iter().zip(kappa) {
+        bnd.for_each(p, [x[0], x[1], x[2]], |b, rib, r2| {
+            let g = crate::cpu::dfsph::grad_w(p, rib, r2);
+            for a in 0..3 {
+                f[b][a] += f64::from(p.mass) * f64::from(k) * vol * f64::from(g[a]);
+            }
+        });
+    }
+    f
+}
+
+/// A wall load: the face it pushes (`sim::boundary::FACE_BITS`: 1 x_min, 2 x_max, 4 y_min,
+/// 8 y_max, 16 z_min, 32 z_max), the height y (m) it acts at, and its push along the face's
+/// outward normal (N; positive pushes the wall out of the fluid).
+pub type Load = (u32, f64, f64);
+
+/// DFSPH's wall loads: one per boundary particle that lies beyond exactly one face (so beside
+/// the fluid's footprint: the edge columns beyond two faces are left out, as
+/// `cpu::dfsph::wall_force`'s floor measure does), at the boundary particle's height.
+pub fn boundary_loads(bpos: &[[f32; 4]], force: &[[f64; 3]]) -> Vec<Load> {
+    bpos.iter()
+        .zip(force)
+        .filter_map(|(b, f)| {
+            let face = b[3] as u32;
+            let push = match face {
+                1 => -f[0],
+                2 => f[0],
+                4 => -f[1],
+                8 => f[1],
+                16 => -f[2],
+                32 => f[2],
+                _ => return None,
+            };
+            Some((face, f64::from(b[1]), push))
+        })
+        .collect()
+}
+
+/// WCSPH's wall loads: the reaction of the continuum walls' pressure push on each fluid
+/// particle, `-m rho0 (p_i / rho_i^2) P(x_i)` (`cpu::forces`, the wall term of the paper's
+/// step), split by axis onto the nearer face, at the particle's height. `dens` holds
+/// `(rho, p)`; zero loads when the scene's walls are off.
+pub fn continuum_loads(p: &crate::gpu::types::SimParams, table: &[[f32; 4]; crate::gpu::types::WALL_TABLE_LEN], pos: &[[f32; 4]], dens: &[[f32; 2]]) -> Vec<Load> {
+    if p.walls == 0 {
+        return Vec::new();
+    }
+    let mut out = Vec::new();
+    for (x, d) in pos.iter().zip(dens) {
+        if d[0] <= 0.0 {
+            continue;
+        }
+        let w = crate::cpu::kernel::wall_terms(p, table, [x[0], x[1], x[2]]);
+        let c = f64::from(p.mass) * f64::from(p.rest_density) * f64::from(d[1]) / (f64::from(d[0]) * f64::from(d[0]));
+        for (a, (lo, hi)) in [(1u32, 2u32), (4, 8), (16, 32)].into_iter().enumerate() {
+            let mid = 0.5 * (p.domain_min[a] + p.domain_max[a]);
+            // The wall's force on the particle is c P_a, pointing away from the wall.
+            let f = c * f64::from(w.push[a]);
+            if f != 0.0 {
+                out.push(if x[a] < mid { (lo, f64::from(x[1]), f) } else { (hi, f64::from(x[1]), -f) });
+            }
+        }
+    }
+    out
+}
+
+/// Wall pressures (Pa) of a box of floor `wx` x `wz` (m) from its loads: the floor's (face
+/// `y_min`, over the floor area), and the side walls' in horizontal bands of height `band` from
+/// the floor `floor_y` up to `top`: for each band `(y_centre, p)`, the four side faces' pushes
+/// over the bands' total area `2 (wx + wz) band`.
+pub fn wall_pressures(loads: &[Load], wx: f64, wz: f64, floor_y: f64, band: f64, top: f64) -> (f64, Vec<(f64, f64)>) {
+    let nb = ((top - floor_y) / band).floor().max(0.0) as usize;
+    let mut sums = vec![0.0f64; nb];
+    let mut floor = 0.0;
+    for &(face, y, push) in loads {
+        match face {
+            4 => floor += push,
+            1 | 2 | 16 | 32 => {
+                let k = ((y - floor_y) / band).floor();
+                if k >= 0.0 && (k as usize) < nb {
+                    sums[k as usize] += push;
+                }
+            }
+            _ => {}
+        }
+    }
+    let side = 2.0 * (wx + wz) * band;
+    (floor / (wx * wz), sums.iter().enumerate().map(|(k, s)| (floor_y + (k as f64 + 0.5) * band, s / side)).collect())
+}
+
+/// The hydrostatic reference at height `y`: the weight of the fluid above it per unit floor
+/// area, as a depth of fluid at rest density, `m N(y_j > y) / (rho0 A)` (m). A fluid at rest in a
+/// box with vertical walls has exactly `p(y) = rho0 g d(y)`, whatever its packing.
+pub fn mass_depth(pos: &[[f32; 4]], y: f64, mass: f64, rho0: f64, area: f64) -> f64 {
+    pos.iter().filter(|x| f64::from(x[1]) > y).count() as f64 * mass / (rho0 * area)
+}
+
 /// Largest speed (m/s) of a state.
 pub fn max_speed(vel: &[[f32; 4]]) -> f64 {
     vel.iter().map(|v| f64::from(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()).fold(0.0, f64::max)

@@ -26,6 +26,11 @@ pub struct RunInfo {
     /// DFSPH: constant-density and divergence iterations summed over the substeps (0 for WCSPH).
     pub pressure_iterations: u64,
     pub divergence_iterations: u64,
+    /// DFSPH's boundary particles (position, face bits in w; `SimSetup::boundary`), empty for
+    /// WCSPH's continuum walls: what a wall gauge is measured on.
+    pub boundary: Vec<[f32; 4]>,
+    /// WCSPH's continuum-wall table (`SimSetup::table`).
+    pub table: [[f32; 4]; crate::gpu::types::WALL_TABLE_LEN],
 }
 
 impl RunInfo {
@@ -54,6 +59,8 @@ pub fn simulate(
         sim_wall_s: 0.0,
         pressure_iterations: 0,
         divergence_iterations: 0,
+        boundary: setup.boundary.clone(),
+        table: setup.table,
     };
     for frame in 0..frames {
         if frame > 0 {

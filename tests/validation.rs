@@ -90,10 +90,10 @@ fn dfsph_pool_settles_within_1_s() {
 
 /// Martin & Moyce's Table 2 on their own clock (T >= 1.19, 13 points): each point within 10 %,
 /// RMS within 6 %. Not met at the quick size (a/24): max 14.1 %, RMS 8.4 %. tidal's front is
-/// ahead, by a near-constant time: the least-squares offset is 0.18 in T (10 ms), the front's
+/// ahead, by a near-constant time: the least-squares offset is 0.17 in T (9 ms), the front's
 /// speed over the gated range matches (dZ/dT 1.27 against 1.25), and with Lethe's published
 /// origin T + 0.175 the errors are 3.6 % max and 1.9 % RMS (asserted above). The experiment's
-/// release took time that tidal's instantaneous one does not (docs/validation.md).
+/// release took time that tidal's instantaneous one does not (docs/validation.md, section 3). The same at a/48: RES48.
 #[test]
 #[ignore]
 fn dfsph_front_matches_table_2_on_the_experiments_clock() {

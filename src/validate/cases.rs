@@ -105,6 +105,8 @@ fn dam_break(ctx: &GpuContext, solver: &str, size: Size) -> Result<CaseReport> {
     let (worst_l, rms_l, _) = front_errors(&z, &gated, LETHE_OFFSET);
     r.checks.push(Check::at_most("front vs Table 2, Lethe's origin T_exp = T + 0.175: max relative error", worst_l, 0.10));
     r.checks.push(Check::at_most("front vs Table 2, Lethe's origin: RMS of the relative errors", rms_l, 0.06));
+    // 1e-3 a: float rounding of the front at release, where Z = 1 exactly.
+    r.checks.push(Check::at_most("front beyond Ritter's inviscid bound Z = 1 + 2T (max Z - 1 - 2T)", ritter_excess, 1e-3));
     let table6 = data::pairs(data::MM_HEIGHT, 0, 1);
     let mut hworst: f64 = 0.0;
     let mut hn = 0;
@@ -407,7 +409,7 @@ pub fn charts(report: &Report) -> Result<Vec<(String, RgbImage)>> {
     let mut out = Vec::new();
     for (key, curves) in by {
         let chart = key.split_once('-').map(|(_, c)| c).unwrap_or("");
-        let chart = if key.starts_with("dam-break-") { &key["dam-break-".len()..] } else { chart };
+        let chart = key.strip_prefix("dam-break-").unwrap_or(chart);
         let (title, x, y) = chart_axes(chart);
         let mut lc = LineChart::new(title, Axis::linear(x), Axis::linear(y)).subtitle(format!("{} ({:?} size)", report.device, report.size));
         for c in curves {

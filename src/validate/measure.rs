@@ -261,4 +261,31 @@ mod tests {
         assert_eq!(interpolate(&series, 2.0), Some(3.0));
         assert_eq!(interpolate(&series, 2.5), None);
     }
+
+    #[test]
+    fn wall_loads_become_floor_and_band_pressures() {
+        // Boundary particles beyond one face each, pushed outwards by 2 N; an edge particle
+        // (beyond two faces) is left out.
+        let bpos = [[0.05, -0.005, 0.05, 4.0], [-0.005, 0.012, 0.05, 1.0], [0.105, 0.012, 0.05, 2.0], [0.05, 0.03, -0.005, 16.0], [-0.005, -0.005, 0.05, 5.0]];
+        let force = [[0.0, -2.0, 0.0], [-2.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 0.0, -2.0], [-9.0, -9.0, 0.0]];
+        let loads = boundary_loads(&bpos, &force);
+        assert_eq!(loads.len(), 4);
+        assert!(loads.iter().all(|l| (l.2 - 2.0).abs() < 1e-12), "{loads:?}");
+        let (floor, bands) = wall_pressures(&loads, 0.1, 0.1, 0.0, 0.025, 0.05);
+        assert!((floor - 2.0 / 0.01).abs() < 1e-9, "{floor}");
+        // Two bands of 25 mm; the side walls' area per band is 4 x 0.1 x 0.025 m^2.
+        assert_eq!(bands.len(), 2);
+        assert!((bands[0].0 - 0.0125).abs() < 1e-12 && (bands[0].1 - 4.0 / 0.01).abs() < 1e-9, "{bands:?}");
+        assert!((bands[1].0 - 0.0375).abs() < 1e-12 && (bands[1].1 - 2.0 / 0.01).abs() < 1e-9, "{bands:?}");
+    }
+
+    #[test]
+    fn mass_depth_is_the_weight_above_as_a_depth() {
+        let s = 0.01f32;
+        let pos = lattice(4, 10, 4, s);
+        let (m, rho0, area) = (1000.0 * 1e-6, 1000.0, 0.04 * 0.04);
+        assert!((mass_depth(&pos, 0.0, m, rho0, area) - 0.1).abs() < 1e-9);
+        assert!((mass_depth(&pos, 0.05, m, rho0, area) - 0.05).abs() < 1e-9);
+        assert_eq!(mass_depth(&pos, 0.2, m, rho0, area), 0.0);
+    }
 }

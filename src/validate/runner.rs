@@ -48,7 +48,7 @@ pub fn simulate(
     frames: u32,
     mut measure: impl FnMut(u32, f64, &RunInfo, &GpuState) -> Result<()>,
 ) -> Result<RunInfo> {
-    let setup = SimSetup::from_scene(scene, ctx.limits.max_storage_buffer_binding_size as u64)?;
+    let setup = SimSetup::from_scene(scene, ctx.limits.max_storage_buffer_binding_size)?;
     let mut sim = Simulation::new(ctx, &setup)?;
     let mut info = RunInfo {
         params: setup.params,

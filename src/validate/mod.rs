@@ -210,7 +210,7 @@ pub fn markdown(report: &Report) -> String {
             } else {
                 " | | | |".to_string()
             };
-            s += &format!("| {head} | {} | {} | {} | {} |\n", k.what, fmt_num(k.value), k.limit.replace('|', "\\|"), match verdict(k) { "FAIL" => "**fail**", v => v });
+            s += &format!("| {head} | {} | {} | {} | {} |\n", k.what.replace('|', "\\|"), fmt_num(k.value), k.limit.replace('|', "\\|"), match verdict(k) { "FAIL" => "**fail**", v => v });
         }
     }
     s

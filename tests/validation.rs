@@ -80,7 +80,8 @@ fn default_solver_passes_the_checks_that_hold() {
 /// The "after 1 s every particle is slower than 2 cm/s" on the quick pool (8 x 20 x 8,
 /// s = 12.5 mm, H = 0.25 m). Not met: 0.077 m/s at 1 s on the CPU twin. The lattice start melts
 /// into a denser disordered packing (the surface ends 3 % below H) and the released potential
-/// energy is still particle-scale motion at 1 s (docs/physics.md, "The resting pool").
+/// energy is still particle-scale motion at 1 s: the largest speed
+/// stays at 0.06 to 0.08 m/s from 0.6 s to 1 s (docs/physics.md, "The resting pool"; docs/validation.md).
 #[test]
 #[ignore]
 fn dfsph_pool_settles_within_1_s() {
@@ -93,7 +94,9 @@ fn dfsph_pool_settles_within_1_s() {
 /// ahead, by a near-constant time: the least-squares offset is 0.17 in T (9 ms), the front's
 /// speed over the gated range matches (dZ/dT 1.27 against 1.25), and with Lethe's published
 /// origin T + 0.175 the errors are 3.6 % max and 1.9 % RMS (asserted above). The experiment's
-/// release took time that tidal's instantaneous one does not (docs/validation.md, section 3). The same at a/48: RES48.
+/// release took time that tidal's instantaneous one does not (docs/validation.md, section 3).
+/// At a/48 (to T = 3.4, by hand) the front is further ahead at the same speed: max 18.4 %,
+/// RMS 10.6 %, offset 0.215; with Lethe's origin 7.5 % and 3.1 %.
 #[test]
 #[ignore]
 fn dfsph_front_matches_table_2_on_the_experiments_clock() {

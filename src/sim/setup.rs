@@ -57,13 +57,21 @@ pub fn time_step(h: f32, speed_of_sound: f32, cfl: f32, viscosity: f32, dt_max: 
     (frame / substeps as f32, substeps)
 }
 
+/// DFSPH's explicit viscosity condition, s: Monaghan's `0.125 l^2 / nu` on the cubic spline's
+/// smoothing length `l = h / 2` (h is its support radius), i.e. `h^2 / (32 nu)`. The form on
+/// the support radius, `0.125 h^2 / nu`, is 4x too long for the `2(d+2)` Laplacian: a sliding-lid
+/// channel at nu = 1e-3 blew up at it and is stable at this one (tests/viscosity.rs).
+pub fn dfsph_viscous_dt(h: f32, nu: f32) -> f32 {
+    0.125 * (0.5 * h) * (0.5 * h) / nu
+}
+
 /// The state-free bound on a scene's substep, s: `dt_cap` for WCSPH; DFSPH has no speed of
-/// sound, so its bound is min(dt_max, 0.125 h^2 / viscosity) and the speeds set the rest.
+/// sound, so its bound is min(dt_max, `dfsph_viscous_dt`) and the speeds set the rest.
 pub fn scene_dt_cap(scene: &Scene) -> f32 {
     let (sim, h, nu) = (&scene.simulation, scene.smoothing_radius(), scene.material.viscosity);
     match sim.solver {
         Solver::Wcsph => dt_cap(h, sim.speed_of_sound, sim.cfl, nu, sim.dt_max),
-        Solver::Dfsph if nu > 0.0 => sim.dt_max.min(0.125 * h * h / nu),
+        Solver::Dfsph if nu > 0.0 => sim.dt_max.min(dfsph_viscous_dt(h, nu)),
         Solver::Dfsph => sim.dt_max,
     }
 }
@@ -86,7 +94,7 @@ pub fn step_plan(scene: &Scene, params: &SimParams, substeps: u32) -> StepCfg {
 }
 
 /// DFSPH's fixed plan (`simulation.adaptive = false`): `dt = min(dt_max, cfl (h / 2) / v_bound,
-/// 0.125 h^2 / viscosity)` (h / 2 is the spacing at the default smoothing ratio: the CFL
+/// dfsph_viscous_dt)` (h / 2 is the spacing at the default smoothing ratio: the CFL
 /// condition of Bender and Koschier 2017 on the particle diameter), `v_bound` from
 /// `Scene::speed_bound`; the frame is then split into equal substeps as in `time_step`.
 pub fn dfsph_time_step(h: f32, cfl: f32, viscosity: f32, dt_max: f32, fps: f32, v_bound: f32) -> (f32, u32) {
@@ -95,7 +103,7 @@ pub fn dfsph_time_step(h: f32, cfl: f32, viscosity: f32, dt_max: f32, fps: f32, 
         dt = dt.min(cfl * 0.5 * h / v_bound);
     }
     if viscosity > 0.0 {
-        dt = dt.min(0.125 * h * h / viscosity);
+        dt = dt.min(dfsph_viscous_dt(h, viscosity));
     }
     let substeps = substeps_for(dt, fps);
     (1.0 / fps / substeps as f32, substeps)

@@ -17,28 +17,8 @@ fn tidal() -> Command {
     Command::new(env!("CARGO_BIN_EXE_tidal"))
 }
 
-/// splitmix64, for the kill points.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n
-    }
-}
-
-fn have(program: &str) -> bool {
-    let ok = Command::new(program).arg("-version").output().is_ok_and(|o| o.status.success());
-    if !ok && std::env::var("CI").as_deref() == Ok("true") {
-        panic!("{program} is required on CI");
-    }
-    ok
-}
+mod common;
+use common::{have, Rng};
 
 /// `tidal render tiny` with PLY and VTK caches, small and fast (120 fps: few substeps a frame).
 fn render(out: &Path, extra: &[&str]) -> Command {

@@ -30,6 +30,19 @@ impl Rng {
     pub fn range(&mut self, a: f32, b: f32) -> f32 {
         a + (b - a) * self.f32()
     }
+    /// Uniform in 0..n (n > 0).
+    pub fn below(&mut self, n: u64) -> u64 {
+        self.next_u64() % n
+    }
+}
+
+/// Whether `program -version` runs; on CI (CI=true) a missing one is a failure, not a skip.
+pub fn have(program: &str) -> bool {
+    let ok = std::process::Command::new(program).arg("-version").output().is_ok_and(|o| o.status.success());
+    if !ok && std::env::var("CI").as_deref() == Ok("true") {
+        panic!("{program} is required on CI");
+    }
+    ok
 }
 
 pub struct Config {

@@ -116,6 +116,47 @@ pub fn device_capacity(max_binding: u64) -> (u64, u64) {
     (max_binding / 16, max_binding / 8)
 }
 
+/// A scene error when the particles or the grid do not fit the device's largest storage buffer
+/// binding (`max_binding`, bytes) or 32-bit indices.
+fn check_fits(scene: &Scene, max_binding: u64, cell_size: f32) -> Result<()> {
+    let grid = scene.grid();
+    let count = scene.particle_count() as u64;
+    let (max_particles, max_cells) = device_capacity(max_binding);
+    let field = scene.resolution_key();
+    if count > max_particles || count > u32::MAX as u64 {
+        return Err(scene.error(
+            field,
+            format!(
+                "{count} particles do not fit this device's storage buffer limit of {max_binding} bytes; \
+                 the maximum is {} particles",
+                max_particles.min(u32::MAX as u64)
+            ),
+        ));
+    }
+    let cells = grid.cells.unwrap_or(u64::MAX);
+    if cells > max_cells || cells > u32::MAX as u64 {
+        return Err(scene.error(
+            field,
+            format!(
+                "the grid needs {cells} cells of edge {cell_size} m, more than this device's limit of {}; \
+                 use fewer particles, a smaller domain or simulation.cells_per_h = 1",
+                max_cells.min(u32::MAX as u64)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// DFSPH's boundary particles of the domain box (`boundary::box_particles`): position and, in w,
+/// the face bits (exact in f32).
+fn boundary_particles(scene: &Scene, h: f32, spacing: f32) -> Vec<[f32; 4]> {
+    let (lo, hi) = (scene.domain.min, scene.domain.max);
+    boundary::box_particles(lo, hi, spacing, boundary::layers_for(h, spacing))
+        .into_iter()
+        .map(|(x, f)| [x[0], x[1], x[2], f as f32])
+        .collect()
+}
+
 impl SimSetup {
     /// Builds the parameters and samples the particles; `max_binding` is the device's
     /// largest storage buffer binding (bytes); a scene that does not fit is a scene error.
@@ -124,32 +165,8 @@ impl SimSetup {
         let h = scene.smoothing_radius();
         let cells_per_h = scene.simulation.cells_per_h;
         let cell_size = h / cells_per_h as f32;
-        let grid = scene.grid();
-        let dims = grid.dims_u32();
-        let count = scene.particle_count() as u64;
-        let (max_particles, max_cells) = device_capacity(max_binding);
-        let field = scene.resolution_key();
-        if count > max_particles || count > u32::MAX as u64 {
-            return Err(scene.error(
-                field,
-                format!(
-                    "{count} particles do not fit this device's storage buffer limit of {max_binding} bytes; \
-                     the maximum is {} particles",
-                    max_particles.min(u32::MAX as u64)
-                ),
-            ));
-        }
-        let cells = grid.cells.unwrap_or(u64::MAX);
-        if cells > max_cells || cells > u32::MAX as u64 {
-            return Err(scene.error(
-                field,
-                format!(
-                    "the grid needs {cells} cells of edge {cell_size} m, more than this device's limit of {}; \
-                     use fewer particles, a smaller domain or simulation.cells_per_h = 1",
-                    max_cells.min(u32::MAX as u64)
-                ),
-            ));
-        }
+        let dims = scene.grid().dims_u32();
+        check_fits(scene, max_binding, cell_size)?;
         let sim = &scene.simulation;
         let mat = &scene.material;
         let (dt, substeps) = scene.time_step();
@@ -158,15 +175,7 @@ impl SimSetup {
         // Each solver's density kernel gives the lattice its rest density exactly.
         let mass = if dfsph { cubic::lattice_mass(mat.rest_density, spacing, h) } else { kernel::lattice_mass(mat.rest_density, spacing, h) };
         let (cubic_k, cubic_l) = cubic::cubic_consts(h);
-        let boundary: Vec<[f32; 4]> = if dfsph {
-            let (lo, hi) = (scene.domain.min, scene.domain.max);
-            boundary::box_particles(lo, hi, spacing, boundary::layers_for(h, spacing))
-                .into_iter()
-                .map(|(x, f)| [x[0], x[1], x[2], f as f32])
-                .collect()
-        } else {
-            Vec::new()
-        };
+        let boundary = if dfsph { boundary_particles(scene, h, spacing) } else { Vec::new() };
         let st_model = match (sim.solver, mat.surface_tension_model) {
             (_, SurfaceTensionModel::None) => ST_NONE,
             (Solver::Dfsph, _) => ST_AKINCI,

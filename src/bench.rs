@@ -45,7 +45,9 @@ pub struct BenchOptions {
     pub chart: Option<PathBuf>,
     /// The render pass timed with each frame (the paper timed its normal visualisation).
     pub pass: Pass,
-    /// `--set` overrides of the cube_drop scene.
+    /// The benchmarked scene (built-in name or file), cube_drop by default.
+    pub scene: String,
+    /// `--set` overrides of that scene.
     pub set: Vec<String>,
 }
 
@@ -60,6 +62,10 @@ pub struct StageRow {
     /// where timestamps are not trusted) or `cpu` (host work).
     #[serde(default = "default_clock")]
     pub clock: String,
+}
+
+fn default_scene() -> String {
+    "cube_drop".into()
 }
 
 fn default_clock() -> String {
@@ -105,15 +111,18 @@ pub struct BenchReport {
     pub what: String,
     #[serde(default)]
     pub pass: String,
+    /// The benchmarked scene (reports written before it was a flag: cube_drop).
+    #[serde(default = "default_scene")]
+    pub scene: String,
     pub width: u32,
     pub height: u32,
     pub frames: u32,
     pub results: Vec<SizeResult>,
 }
 
-/// The cube_drop scene at `n` particles (a paper-like falling cube).
-fn bench_scene(n: u32, width: u32, height: u32, pass: Pass, set: &[String]) -> Result<Scene> {
-    let mut scene = Scene::load("cube_drop", set)?;
+/// The benchmarked scene (cube_drop, a paper-like falling cube, by default) at `n` particles.
+fn bench_scene(name: &str, n: u32, width: u32, height: u32, pass: Pass, set: &[String]) -> Result<Scene> {
+    let mut scene = Scene::load(name, set)?;
     scene.set_particle_target(n);
     scene.render.width = width;
     scene.render.height = height;
@@ -128,7 +137,7 @@ fn bench_scene(n: u32, width: u32, height: u32, pass: Pass, set: &[String]) -> R
 /// while k+1 is encoded), and the frame time is the wall time of the measured frames over
 /// their count.
 pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32, mode: Mode, opts: &BenchOptions) -> Result<SizeResult> {
-    let scene = bench_scene(n, width, height, opts.pass, &opts.set)?;
+    let scene = bench_scene(&opts.scene, n, width, height, opts.pass, &opts.set)?;
     let setup = SimSetup::from_scene(&scene, ctx.max_binding())?;
     let view = crate::run::frame_view(&scene, setup.spacing)?;
     let hashing = if mode == Mode::Hybrid { crate::scene::Hashing::Hybrid } else { crate::scene::Hashing::Gpu };
@@ -203,8 +212,8 @@ pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32, m
 /// Fixed-width table of the results.
 pub fn table(report: &BenchReport) -> String {
     let mut s = format!(
-        "tidal bench {} on {} ({}), {} pass at {}x{}, {} frames per size\n",
-        report.what, report.adapter, report.backend, report.pass, report.width, report.height, report.frames
+        "tidal bench {} of {} on {} ({}), {} pass at {}x{}, {} frames per size\n",
+        report.what, report.scene, report.adapter, report.backend, report.pass, report.width, report.height, report.frames
     );
     s.push_str(&format!(
         "{:>10} {:>7} {:>10} {:>8} {:>12} {:>12}\n",
@@ -328,6 +337,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
         backend: format!("{:?}", ctx.info.backend),
         what: opts.what.name().to_string(),
         pass: opts.pass.as_str().to_string(),
+        scene: opts.scene.clone(),
         width: opts.width,
         height: opts.height,
         frames: opts.frames,

@@ -250,7 +250,11 @@ pub struct MeasureArgs {
     /// Render pass timed with each frame (normals, as the paper timed, or fluid, ...).
     #[arg(long, default_value = "normals")]
     pub pass: String,
-    /// Override a key of the benchmarked cube_drop scene (repeatable), e.g. simulation.cells_per_h=2.
+    /// The benchmarked scene: a built-in name or a scene file, scaled to the particle count
+    /// (cube_drop, a paper-like falling cube, by default; obstacle_dam times the boundaries).
+    #[arg(long, default_value = "cube_drop")]
+    pub scene: String,
+    /// Override a key of the benchmarked scene (repeatable), e.g. simulation.cells_per_h=2.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
 }
@@ -321,6 +325,7 @@ impl BenchArgs {
             json: run.json,
             chart: run.chart,
             pass: run.pass.parse().map_err(|e: tidal::error::TidalError| format!("--pass: {e}"))?,
+            scene: run.scene,
             set: run.set,
         }))
     }

@@ -354,6 +354,7 @@ fn fig9_report() -> BenchReport {
         backend: "Vulkan".into(),
         what: "figure9".into(),
         pass: "normals".into(),
+        scene: "cube_drop".into(),
         width: 1280,
         height: 720,
         frames: 10,
@@ -509,7 +510,7 @@ fn bench_stages_measures_and_charts() {
         .expect("run tidal");
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let report: BenchReport = serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parse");
-    assert_eq!((report.what.as_str(), report.results.len(), report.width), ("stages", 1, 64));
+    assert_eq!((report.what.as_str(), report.results.len(), report.width, report.scene.as_str()), ("stages", 1, 64, "cube_drop"));
     assert!(report.results[0].frame_ms > 0.0);
     assert_eq!(image::open(&png).expect("decode").to_rgb8().dimensions(), (960, 520));
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -519,4 +520,15 @@ fn bench_stages_measures_and_charts() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let report: BenchReport = serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parse");
     assert_eq!(report.what, "stages");
+
+    // Another scene: obstacle_dam's box is drawn in the timed pass; an unknown scene is a usage error.
+    let out = tidal().args(["bench", "stages", "--scene", "obstacle_dam", "--particles", "2048", "--frames", "1", "--size", "64x64", "--json"]).arg(&json).output().expect("run tidal");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: BenchReport = serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parse");
+    assert_eq!(report.scene, "obstacle_dam");
+    assert!(report.results[0].stages.iter().any(|s| s.stage == "obstacles"), "{:?}", report.results[0].stages);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("stages of obstacle_dam"));
+    let out = tidal().args(["bench", "stages", "--scene", "no_such_scene", "--frames", "1"]).output().expect("run tidal");
+    assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no_such_scene"));
 }

@@ -265,3 +265,28 @@ fn the_checkpoint_policy_counts_frames_and_wall_time() {
     }
     assert!(Policy::parse("-1").unwrap_err().contains("not a frame count"));
 }
+
+/// The simulation hash a checkpoint and a particle cache must match covers the obstacles and
+/// the content of their mesh files: an edited mesh (same name) is another simulation.
+#[test]
+fn the_scene_hash_covers_obstacles_and_mesh_contents() {
+    let dir = tempfile::tempdir().unwrap();
+    let tet = |top: f32| format!("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 {top}\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n");
+    fs::write(dir.path().join("tet.obj"), tet(1.0)).unwrap();
+    let base = "[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [1.0, 1.0, 1.0]\n[[fluid]]\nmin = [0.0, 0.5, 0.0]\nmax = [1.0, 0.9, 1.0]\n[simulation]\nparticles = 2000\n";
+    let scene_file = dir.path().join("s.toml");
+    let hash = |text: &str| {
+        fs::write(&scene_file, text).unwrap();
+        let scene = tidal::scene::Scene::load(scene_file.to_str().unwrap(), &[]).expect("scene");
+        tidal::checkpoint::scene_hash(&scene).0
+    };
+    let empty = hash(base);
+    let mesh = format!("{base}[[obstacle]]\nshape = \"mesh\"\nmesh = \"tet.obj\"\nscale = [0.4, 0.4, 0.4]\ntranslation = [0.3, 0.0, 0.3]\n");
+    let with_mesh = hash(&mesh);
+    assert_ne!(empty, with_mesh, "an obstacle changes the hash");
+    assert_eq!(with_mesh, hash(&mesh), "the hash is a function of the scene");
+    fs::write(dir.path().join("tet.obj"), tet(0.8)).unwrap();
+    assert_ne!(with_mesh, hash(&mesh), "an edited mesh file changes the hash");
+    let moved = mesh.replace("[0.3, 0.0, 0.3]", "[0.35, 0.0, 0.3]");
+    assert_ne!(hash(&mesh), hash(&moved), "a moved obstacle changes the hash");
+}

@@ -134,6 +134,15 @@ pub fn scene_content(scene: &Scene, kind: Kind) -> Value {
     if scene.diffuse.enabled && kind != Kind::Mesh {
         v["diffuse"] = json!(scene.diffuse);
     }
+    // Obstacles (only when there are any, as above), with the content of each mesh file: an
+    // edited mesh changes the simulation as much as an edited key.
+    if !scene.obstacle.is_empty() {
+        v["obstacle"] = json!(scene.obstacle);
+        let meshes: Vec<Option<String>> = scene.obstacle.iter().map(|o| crate::sim::obstacle::mesh_digest(o, &scene.origin)).collect();
+        if meshes.iter().any(Option::is_some) {
+            v["obstacle_mesh_sha256"] = json!(meshes);
+        }
+    }
     tidy_floats(&mut v);
     v
 }

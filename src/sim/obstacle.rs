@@ -232,6 +232,18 @@ fn mesh_bytes(o: &Obstacle, origin: &str) -> Result<(String, Vec<u8>), SolidErro
     Ok((shown, bytes))
 }
 
+/// `sha256:` of the mesh file of a mesh obstacle (None for the other shapes, or a file that
+/// cannot be read, which validation reports).
+pub fn mesh_digest(o: &Obstacle, origin: &str) -> Option<String> {
+    use sha2::Digest;
+    if o.shape != ObstacleShape::Mesh {
+        return None;
+    }
+    let (_, bytes) = mesh_bytes(o, origin).ok()?;
+    let hex: String = sha2::Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect();
+    Some(format!("sha256:{hex}"))
+}
+
 /// Whether `path` names an OBJ file (by extension).
 fn is_obj(path: &str) -> bool {
     Path::new(path).extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("obj"))

@@ -28,7 +28,7 @@ pub enum ObstacleShape {
     Sphere,
     /// A solid cylinder of `radius` and `height` along the local y axis, centred.
     Cylinder,
-    /// A closed triangle mesh read from `mesh` (OBJ), in its file's coordinates.
+    /// A closed triangle mesh read from `mesh` (OBJ, STL or PLY), in its file's coordinates.
     Mesh,
 }
 
@@ -71,7 +71,7 @@ pub struct Obstacle {
     /// Cylinder: length along the local y axis before `scale`, m (centred on the origin).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub height: Option<f32>,
-    /// Mesh: an OBJ file, relative to the scene file's folder (built-in scenes: `scenes/`).
+    /// Mesh: an OBJ, STL or PLY file, relative to the scene file's folder (built-in scenes: `scenes/`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mesh: Option<String>,
     /// Where the shape's local origin goes, m.
@@ -162,7 +162,7 @@ impl Obstacle {
         }
         if let Some(m) = &self.mesh {
             if m.trim().is_empty() {
-                return Err(c.err("mesh", "must name an OBJ file (relative to the scene file's folder)"));
+                return Err(c.err("mesh", "must name a mesh file: .obj, .stl or .ply (relative to the scene file's folder)"));
             }
         }
         c.vec3("translation", self.translation)?;
@@ -239,7 +239,7 @@ fn describe_key(key: &str) -> &'static str {
         "size" => "3 edge lengths, m",
         "radius" => "m",
         "height" => "m, along the local y axis",
-        _ => "an OBJ file, relative to the scene file's folder",
+        _ => "an .obj, .stl or .ply file, relative to the scene file's folder",
     }
 }
 

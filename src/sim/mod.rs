@@ -16,6 +16,7 @@ pub mod forces;
 pub mod hybrid;
 pub mod integrate;
 pub mod memory;
+pub mod mesh_file;
 pub mod nonpressure;
 pub mod normals;
 pub mod obstacle;

@@ -24,7 +24,6 @@
 //! place; the projection only catches a particle a fast step carried through them.
 
 use std::collections::HashMap;
-use std::path::Path;
 use std::sync::Arc;
 
 use glam::{Mat3, Vec3};
@@ -56,7 +55,7 @@ pub struct SolidError {
     pub msg: String,
 }
 
-fn mesh_err(msg: String) -> SolidError {
+pub(crate) fn mesh_err(msg: String) -> SolidError {
     SolidError { field: "mesh", msg }
 }
 
@@ -107,9 +106,13 @@ pub fn load_obj(name: &str, bytes: &[u8]) -> Result<TriMesh, SolidError> {
             tris.push([base + t[0], base + t[1], base + t[2]]);
         }
     }
-    let mut mesh = TriMesh { verts, tris };
+    finish_mesh(name, TriMesh { verts, tris })
+}
+
+/// Checks a mesh read from a file (`check_mesh`) and turns an inside-out one (negative signed
+/// volume) the right way out.
+pub(crate) fn finish_mesh(name: &str, mut mesh: TriMesh) -> Result<TriMesh, SolidError> {
     check_mesh(name, &mesh)?;
-    // An inside-out mesh (negative signed volume) is turned the right way out.
     if signed_volume(&mesh) < 0.0 {
         for t in &mut mesh.tris {
             t.swap(1, 2);
@@ -244,11 +247,6 @@ pub fn mesh_digest(o: &Obstacle, origin: &str) -> Option<String> {
     Some(format!("sha256:{hex}"))
 }
 
-/// Whether `path` names an OBJ file (by extension).
-fn is_obj(path: &str) -> bool {
-    Path::new(path).extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("obj"))
-}
-
 impl Solid {
     /// The solid of obstacle `index` of a scene from `origin` (reads and checks a mesh file).
     /// Call on an obstacle whose own keys are valid.
@@ -260,10 +258,7 @@ impl Solid {
             ObstacleShape::Cylinder => SolidKind::Cylinder { radius: o.radius.unwrap_or(0.0) * s.x, half_height: 0.5 * o.height.unwrap_or(0.0) * s.y },
             ObstacleShape::Mesh => {
                 let (name, bytes) = mesh_bytes(o, origin)?;
-                if !is_obj(&name) {
-                    return Err(mesh_err(format!("{name}: not an .obj file; allowed: Wavefront OBJ (.obj)")));
-                }
-                let mut m = load_obj(&name, &bytes)?;
+                let mut m = super::mesh_file::load_mesh(&name, &bytes)?;
                 let (r, t) = (o.rotation_matrix(), Vec3::from(o.translation));
                 for v in &mut m.verts {
                     *v = r * (*v * s) + t;

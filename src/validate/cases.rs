@@ -23,12 +23,14 @@ pub fn run_case(ctx: &GpuContext, case: Case, solver: &str, size: Size) -> Resul
     }
 }
 
+/// The solver override, and spray, foam and bubbles off: they are drawn, never felt by the
+/// fluid (`[diffuse]`), so a physics check does not pay for them.
 fn overrides(solver: &str) -> Vec<String> {
-    if solver.is_empty() {
-        Vec::new()
-    } else {
-        vec![format!("simulation.solver={solver}")]
+    let mut v = vec!["diffuse.enabled=false".to_string()];
+    if !solver.is_empty() {
+        v.push(format!("simulation.solver={solver}"));
     }
+    v
 }
 
 fn report(case: Case, scene: &Scene, info: &super::runner::RunInfo, frames: u32) -> CaseReport {

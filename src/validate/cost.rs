@@ -43,7 +43,9 @@ pub fn run(ctx: &GpuContext, particles: u32, seconds: f64, runs: &[Vec<String>],
     for sets in runs {
         let label = if sets.is_empty() { "scene defaults".to_string() } else { sets.join(" ") };
         progress(&label);
-        let mut all = sets.clone();
+        // The solver's cost: spray, foam and bubbles (drawn, not felt by the fluid) off, unless asked for.
+        let mut all = vec!["diffuse.enabled=false".to_string()];
+        all.extend(sets.iter().cloned());
         all.push(format!("simulation.particles={particles}"));
         let scene = Scene::from_toml_str(src, "bench:dambreak", &all)?;
         let frames = (seconds * f64::from(scene.output.fps)).round().max(1.0) as u32 + 1;

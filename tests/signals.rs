@@ -22,9 +22,28 @@ fn tidal() -> Command {
 mod common;
 use common::{have, Rng};
 
+/// Sets SIGHUP's disposition in the child before it runs tidal: the default (so these tests
+/// hold under `nohup`, whose ignored SIGHUP tidal keeps by design) or ignored (as `nohup` does).
+fn sighup_in_child(cmd: &mut Command, ignored: bool) {
+    use std::os::unix::process::CommandExt;
+    let disposition = if ignored { libc::SIG_IGN } else { libc::SIG_DFL };
+    // SAFETY: signal() is async-signal-safe, as a pre_exec hook must be.
+    unsafe {
+        cmd.pre_exec(move || {
+            libc::signal(libc::SIGHUP, disposition);
+            Ok(())
+        });
+    }
+}
+
 /// A long render of the tiny scene (fast frames: 120 fps means few substeps per frame).
 fn start_render(out: &Path, video: bool) -> Child {
+    start_render_hup(out, video, false)
+}
+
+fn start_render_hup(out: &Path, video: bool, sighup_ignored: bool) -> Child {
     let mut cmd = tidal();
+    sighup_in_child(&mut cmd, sighup_ignored);
     cmd.args(["render", "tiny", "--frames", "300", "--size", "64x64", "--set", "output.fps=120", "--progress", "plain"])
         .args(["--export", "ply", "--out"])
         .arg(out)
@@ -222,6 +241,25 @@ fn sigterm_stops_after_the_frame_in_flight() {
 #[test]
 fn sighup_stops_after_the_frame_in_flight() {
     graceful(5, SIGHUP);
+}
+
+/// Started under `nohup` (SIGHUP ignored on entry), a run keeps that: a hang-up does not stop it,
+/// and SIGINT still does, gracefully.
+#[test]
+fn an_inherited_ignored_sighup_stays_ignored() {
+    let out = tempfile::tempdir().unwrap();
+    let mut child = start_render_hup(out.path(), false, true);
+    let frames = out.path().join("tiny/normals");
+    wait_for_frames(&frames, 2, &mut child);
+    kill(child.id(), SIGHUP);
+    let after = count_pngs(&frames);
+    wait_for_frames(&frames, after + 3, &mut child);
+    assert!(child.try_wait().unwrap().is_none(), "the run goes on after a SIGHUP it was started ignoring");
+    kill(child.id(), SIGINT);
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(128 + SIGINT), "{err}");
+    assert!(!err.contains("SIGHUP received"), "{err}");
 }
 
 /// A second signal stops at once: whole frames only, temporary files (and the partial video)

@@ -312,6 +312,36 @@ fn obstacles_are_drawn_and_depth_tested_against_the_water() {
     }
 }
 
+/// The thickness pass (what the fluid pass's absorption uses) counts only the water in front of
+/// an obstacle: with a slab in front of a box and one behind it, the box's centre pixel has the
+/// thickness of the front slab alone (exactly: the chords behind the box are cut to zero), and a
+/// pixel beside the box sees both slabs. With ellipsoids (the default) and with spheres.
+#[test]
+fn water_behind_an_obstacle_adds_no_thickness() {
+    let ctx = ctx();
+    let scene = |water: &str, aniso: bool| {
+        let t = format!(
+            "name = \"thick\"\n[domain]\nmin = [0, 0, 0]\nmax = [1, 1, 1]\n{water}\
+             [simulation]\nspacing = 0.025\n[render]\nwidth = 96\nheight = 96\npass = \"thickness\"\nanisotropic = {aniso}\n\
+             [camera]\nposition = [0.5, 0.5, 2.5]\ntarget = [0.5, 0.5, 0.4]\nfov_deg = 20\n\
+             [[obstacle]]\nshape = \"box\"\nsize = [0.4, 0.3, 0.2]\ntranslation = [0.5, 0.5, 0.4]\n"
+        );
+        Scene::from_toml_str(&t, "thick.toml", &[]).unwrap()
+    };
+    let front = "[[fluid]]\nmin = [0.1, 0.2, 0.6]\nmax = [0.9, 0.8, 0.7]\n";
+    let back = "[[fluid]]\nmin = [0.1, 0.2, 0.1]\nmax = [0.9, 0.8, 0.2]\n";
+    for aniso in [true, false] {
+        let (both, cam) = render(&ctx, &scene(&format!("{front}{back}"), aniso));
+        let (front_only, _) = render(&ctx, &scene(front, aniso));
+        let at = |img: &[u8], p: (u32, u32)| img[4 * (p.1 * 96 + p.0) as usize] as i32;
+        let centre = pixel(&cam, 96, 96, Vec3::new(0.5, 0.5, 0.5));
+        let beside = pixel(&cam, 96, 96, Vec3::new(0.8, 0.3, 0.5));
+        assert!(at(&front_only, centre) > 0, "anisotropic {aniso}: the front slab has a thickness");
+        assert_eq!(at(&both, centre), at(&front_only, centre), "anisotropic {aniso}: the back slab is hidden by the box");
+        assert!(at(&both, beside) > at(&front_only, beside) + 5, "anisotropic {aniso}: beside the box both slabs count: {} vs {}", at(&both, beside), at(&front_only, beside));
+    }
+}
+
 /// `tidal render obstacle_dam` end to end, small: it writes its frames and its summary states the
 /// obstacle's boundary particles and the removed fluid.
 #[test]

@@ -4,6 +4,7 @@
 // atomicAdd (integer sums: deterministic).
 #import common/ellipsoid
 #import common/fluid
+#import common/obstacle_layer
 
 @group(0) @binding(3) var<storage, read_write> thick_key: array<atomic<u32>>;
 @group(0) @binding(4) var thick_out: texture_storage_2d<r32float, write>;
@@ -14,7 +15,9 @@ fn ellipsoid_pixel(i: u32, t0: f32, t1: f32, p: u32) {
     // The ray's direction has z = -1, so its length per unit of t is |d|; the splat does not
     // keep d, so recompute it from the pixel.
     let px = vec2<f32>(f32(p % u32(camera.size.x)), f32(p / u32(camera.size.x))) + vec2<f32>(0.5);
-    let len = (t1 - t0) * length(view_dir(px));
+    // An obstacle in front of the path's back end cuts it there (render/thickness).
+    let o = obstacle_depth(vec2<i32>(px));
+    let len = (select(t1, max(o, t0), o < t1) - t0) * length(view_dir(px));
     // thickness_scale = spacing^3 / (4/3 pi R^3); the ellipsoid's volume is that times a1 a2 a3.
     let t = len * fluid.thickness_scale / ell_m[2u * i + 1u].z;
     atomicAdd(&thick_key[p], u32(round(t * UNITS_PER_M)));

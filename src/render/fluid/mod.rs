@@ -265,13 +265,14 @@ struct AnisoPasses {
 }
 
 impl AnisoPasses {
-    fn new(ctx: &GpuContext, t: &Targets, sim: &Simulation, fv: &FluidView) -> Result<AnisoPasses> {
+    fn new(ctx: &GpuContext, t: &Targets, sim: &Simulation, fv: &FluidView, obstacles: &obstacles::ObstacleLayer) -> Result<AnisoPasses> {
         let stage = Anisotropy::new(ctx, sim, fv.domain_min, fv.domain_max, fv.spacing)?;
         let ell = || vec![("ell_c", stage.ell_c.as_entire_binding()), ("ell_m", stage.ell_m.as_entire_binding())];
         let mut d = vec![("depth_key", t.depth_key.as_entire_binding()), ("depth_out", t.depth_raw.bind())];
         d.extend(ell());
         let mut th = vec![("thick_key", t.thick_key.as_entire_binding()), ("thick_out", t.thick[0].bind())];
         th.extend(ell());
+        th.extend(obstacles.bindings());
         let depth = depth::Splat::new(ctx, t, sim, "depth_aniso", Named(d))?;
         let thickness = depth::Splat::new(ctx, t, sim, "thickness_aniso", Named(th))?;
         Ok(AnisoPasses { key: (fv.domain_min, fv.domain_max, fv.spacing), stage, depth, thickness })
@@ -289,7 +290,7 @@ impl FluidRenderer {
             height,
             background: background::Background::new(ctx, &targets)?,
             depth: depth::Depth::new(ctx, &targets, sim)?,
-            thickness: thickness::Thickness::new(ctx, &targets, sim)?,
+            thickness: thickness::Thickness::new(ctx, &targets, sim, &obstacles)?,
             smooth: smooth::Smooth::new(ctx, &targets)?,
             normals: normals::Normals::new(ctx, &targets)?,
             shade: shade::Shade::new(ctx, &targets, &obstacles)?,
@@ -366,7 +367,7 @@ impl FluidRenderer {
         if fv.anisotropic && (needs_depth || needs_thickness) {
             let key = (fv.domain_min, fv.domain_max, fv.spacing);
             if aniso.as_ref().map(|a| a.key) != Some(key) {
-                *aniso = Some(AnisoPasses::new(ctx, t, sim, fv)?);
+                *aniso = Some(AnisoPasses::new(ctx, t, sim, fv, &self.obstacles)?);
             }
             if let Some(a) = aniso.as_ref() {
                 a.stage.encode(rec, &AnisoParams::new(fv.spacing, view.particle_radius.max(1e-9)), n)?;

@@ -1,6 +1,6 @@
 //! The `thickness` pass (van der Laan et al. 2009, sec. 3.2) by compute splatting: every
 //! particle adds the length of the view ray's chord through its sphere per pixel of its
-//! footprint (no depth test) into an atomic u32 buffer as fixed-point micrometres (integer
+//! footprint (cut by the obstacles' depth, otherwise no depth test) into an atomic u32 buffer as fixed-point micrometres (integer
 //! sums, so the result does not depend on the order), scaled so a filled lattice sums to the
 //! fluid's thickness; a per-pixel kernel resolves it into the R32Float thickness in metres,
 //! then a separable Gaussian blur (horizontal into the scratch target, vertical back). One
@@ -20,8 +20,10 @@ pub(crate) struct Thickness {
 }
 
 impl Thickness {
-    pub fn new(ctx: &GpuContext, t: &Targets, sim: &Simulation) -> Result<Thickness> {
-        let own = Named(vec![("thick_key", t.thick_key.as_entire_binding()), ("thick_out", t.thick[0].bind())]);
+    pub fn new(ctx: &GpuContext, t: &Targets, sim: &Simulation, obstacles: &super::obstacles::ObstacleLayer) -> Result<Thickness> {
+        let mut own = vec![("thick_key", t.thick_key.as_entire_binding()), ("thick_out", t.thick[0].bind())];
+        own.extend(obstacles.bindings());
+        let own = Named(own);
         let splat = Splat::new(ctx, t, sim, "thickness", own)?;
         let blur = Module::load(ctx, "render/thickness_blur")?;
         // Horizontal: thick[0] into thick[1]; vertical: back into thick[0].

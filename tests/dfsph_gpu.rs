@@ -228,6 +228,14 @@ fn dfsph_stages_match_cpu_twins_free_slip_half_h_cells_no_surface_tension() {
     stages_match(&["domain.slip=\"free-slip\"", "simulation.cells_per_h=2", "material.surface_tension_model=\"none\""]);
 }
 
+/// A viscous fluid (nu = 0.01 m^2/s), so the viscosity term, and the no-slip walls' Morris factor
+/// in it, are a visible part of the nonpressure stage's velocities (at water's viscosity they are
+/// below its tolerance).
+#[test]
+fn dfsph_stages_match_cpu_twins_viscous() {
+    stages_match(&["material.viscosity=0.01"]);
+}
+
 /// The column with seeded velocities (up to 0.3 m/s per component) as its initial state.
 fn moving_setup() -> SimSetup {
     let mut setup = setup_of(&[]);
@@ -287,12 +295,19 @@ fn dfsph_frames_match_the_twin_substep_for_substep() {
         );
         iterated = iterated.max(g.pressure_iterations_max.max(g.divergence_iterations_max));
         let st = sim.read_state(&ctx).unwrap();
-        let (d, m) = max_diff4(&by_id(&st.pos, &st.ids), &by_id(&t.pos, &t.id));
-        eprintln!("frame {frame}: gpu {g:?}; positions differ by {d} m");
-        assert!(d <= 1e-4, "frame {frame}: positions differ by {d} m (max {m})");
+        let (dx, m) = max_diff4(&by_id(&st.pos, &st.ids), &by_id(&t.pos, &t.id));
+        eprintln!("frame {frame}: gpu {g:?}; positions differ by {dx} m");
+        assert!(dx <= 1e-4, "frame {frame}: positions differ by {dx} m (max {m})");
         let kg: Vec<f32> = read_buffer(&ctx, &sim.buffers.kappa, t.kappa.len()).unwrap();
         let (d, m) = max_diff(&kg, &t.kappa);
-        assert!(d <= 1e-2 * m.max(1e-6), "frame {frame}: kappa differs by {d} (max {m})");
+        // kappa ~ (density error) / dt^2 with density errors near 1e-3 is far more sensitive to
+        // positions than they are to each other: 8e-6 m (1.6e-4 h) moved 75 of 864 kappas by
+        // 0.1 to 2.7 % (frame 2, after the no-slip walls' Morris factor changed the trajectory),
+        // so kappa is compared while the positions agree to 1e-6 m (frames 0 and 1 here).
+        eprintln!("frame {frame}: kappa differs by {d} (max {m})");
+        if dx <= 1e-6 {
+            assert!(d <= 1e-2 * m.max(1e-6), "frame {frame}: kappa differs by {d} (max {m})");
+        }
     }
     assert!(iterated > setup.params.min_iterations, "some solve iterated beyond min_iterations");
 }

@@ -2,7 +2,8 @@
 // gravity into the predicted velocity v* = (v + eps x) + dt a (Bender and Koschier 2017,
 // Algorithm 1). Viscosity: SPlisHSPlasH's 2(d + 2) = 10 form,
 // a_v = 10 nu (sum_j (m / rho_j) (v_ij . x_ij) / (r^2 + 0.01 h^2) grad W_ij
-//   + sum_b V (v_i - v_b) . x_ib / (r^2 + 0.01 h^2) grad W_ib), the boundary sum over no-slip faces;
+//   + sum_b beta V (v_i - v_b) . x_ib / (r^2 + 0.01 h^2) grad W_ib), the boundary sum over no-slip faces
+//   with Morris et al. 1997's factor beta at the domain walls (morris_beta);
 // XSPH (Monaghan 1989) x = sum_j (m / rho_j) (v_j - v_i) W_ij; Akinci et al. 2013 surface tension
 // from the normals n_i = h sum_j (m / rho_j) grad W_ij (entry `st_normals`, dispatched first):
 // a_st = -gamma sum_j 2 rho0 / (rho_i + rho_j) (m C(r) x_ij / r + (n_i - n_j)).
@@ -64,6 +65,27 @@ fn cohesion(c32: f32, r: f32) -> f32 {
         return c32 * t;
     }
     return c32 * (2.0 * t - 1.0 / 64.0);
+}
+
+// Largest Morris factor (twin: cpu::dfsph::nonpressure::MORRIS_BETA_MAX; keep in sync).
+const MORRIS_BETA_MAX: f32 = 4.0;
+
+// Morris, Fox and Zhu 1997's no-slip factor (twin: cpu::dfsph::nonpressure::morris_beta): the
+// boundary particle enters at the velocity that continues the fluid's profile through the wall,
+// v_i - v_b' = beta (v_i - v_w), beta = min(MORRIS_BETA_MAX, 1 + d_b / d_i), over the particle's
+// no-slip domain-wall faces (bits 1..32; the largest ratio); obstacles keep beta = 1.
+fn morris_beta(xi: vec3<f32>, xb: vec4<f32>) -> f32 {
+    let faces = u32(xb.w) & params.no_slip & 63u;
+    var ratio = 0.0;
+    for (var a = 0u; a < 3u; a++) {
+        if ((faces & (1u << (2u * a))) != 0u) {
+            ratio = max(ratio, (params.domain_min[a] - xb[a]) / max(xi[a] - params.domain_min[a], 1e-6));
+        }
+        if ((faces & (2u << (2u * a))) != 0u) {
+            ratio = max(ratio, (xb[a] - params.domain_max[a]) / max(params.domain_max[a] - xi[a], 1e-6));
+        }
+    }
+    return min(1.0 + ratio, MORRIS_BETA_MAX);
 }
 
 @compute @workgroup_size(WG)
@@ -135,7 +157,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid
                         continue;
                     }
                     let g = grad_w(rib, r2);
-                    let c = vol * dot3(vi - bnd_vel[b].xyz, rib) / (r2 + eps);
+                    let beta = morris_beta(xi, bnd_pos[b]);
+                    let c = beta * vol * dot3(vi - bnd_vel[b].xyz, rib) / (r2 + eps);
                     ab += vec3<f32>(c * g.x, c * g.y, c * g.z);
                 }
             }

@@ -3,8 +3,9 @@
 //!
 //! Viscosity (SPlisHSPlasH's standard form, 2(d + 2) = 10 in 3D):
 //! `a_v = 10 nu (sum_j (m / rho_j) (v_ij . x_ij) / (r^2 + 0.01 h^2) grad W_ij
-//! + sum_b V (v_i - v_b) . x_ib / (r^2 + 0.01 h^2) grad W_ib)`, the boundary sum over no-slip
-//! walls only (`no_slip` face bits).
+//! + sum_b beta_ib V (v_i - v_b) . x_ib / (r^2 + 0.01 h^2) grad W_ib)`, the boundary sum over
+//! no-slip walls only (`no_slip` face bits), with Morris et al. 1997's factor `beta_ib`
+//! (`morris_beta`) at the domain walls, so the wall is no-slip at its plane.
 //!
 //! XSPH (Monaghan 1989, the numerical damping `simulation.xsph`): `v_i += eps sum_j (m / rho_j)
 //! (v_j - v_i) W_ij`, so `v* = (v + eps x) + dt a`.
@@ -34,6 +35,34 @@ pub fn cohesion(h: f32, c32: f32, r: f32) -> f32 {
             c32 * (2.0 * t - 1.0 / 64.0)
         }
     }
+}
+
+/// Largest factor of Morris's no-slip condition (`morris_beta`): `1 + d_b / d_i` of the
+/// deepest boundary layer at `h = 2 s` seen from a first-layer fluid particle (`d_b = 3 s / 2`,
+/// `d_i = s / 2`), so the lattice's own geometry is never clipped; it bounds the wall term when a
+/// particle comes closer to the wall than its lattice distance.
+pub const MORRIS_BETA_MAX: f32 = 4.0;
+
+/// Morris, Fox and Zhu 1997 (J. Comput. Phys. 136, sec. 3.3, their `beta`): a boundary particle at depth `d_b`
+/// beyond a no-slip wall enters the viscosity sum at the velocity that continues the fluid's
+/// linear profile through the wall, `v_b' = v_w - (d_b / d_i) (v_i - v_w)`, so
+/// `v_i - v_b' = beta (v_i - v_w)` with `beta = min(MORRIS_BETA_MAX, 1 + d_b / d_i)`; `d_i` is
+/// the fluid particle's distance from that wall (at least 1e-6 m). Domain walls only (face bits
+/// 1..32 of `xb.w` in the no-slip mask; of several, the largest ratio); obstacles (bits 64, 128)
+/// have no wall plane here and keep `beta = 1`.
+#[inline]
+pub fn morris_beta(p: &SimParams, xi: [f32; 3], xb: [f32; 4]) -> f32 {
+    let faces = (xb[3] as u32) & p.no_slip & 63;
+    let mut ratio = 0.0f32;
+    for a in 0..3 {
+        if faces & (1 << (2 * a)) != 0 {
+            ratio = ratio.max((p.domain_min[a] - xb[a]) / (xi[a] - p.domain_min[a]).max(1e-6));
+        }
+        if faces & (2 << (2 * a)) != 0 {
+            ratio = ratio.max((xb[a] - p.domain_max[a]) / (p.domain_max[a] - xi[a]).max(1e-6));
+        }
+    }
+    (1.0 + ratio).min(MORRIS_BETA_MAX)
 }
 
 /// Akinci's normals `(n, 0)` per sorted slot (dimensionless); `dens` holds `(rho, _)`.
@@ -113,7 +142,8 @@ pub fn nonpressure(
                 }
                 let vb = bnd.vel[b];
                 let g = grad_w(p, rib, r2);
-                let c = vol * dot([vi[0] - vb[0], vi[1] - vb[1], vi[2] - vb[2]], rib) / (r2 + eps);
+                let beta = morris_beta(p, xi, bnd.pos[b]);
+                let c = beta * vol * dot([vi[0] - vb[0], vi[1] - vb[1], vi[2] - vb[2]], rib) / (r2 + eps);
                 for a in 0..3 {
                     ab[a] += c * g[a];
                 }

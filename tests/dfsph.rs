@@ -68,6 +68,22 @@ impl Run {
     /// counts the particles found on a face).
     fn step(&mut self) {
         self.twin.step();
+        self.after_step();
+    }
+
+    /// One frame as the CLI steps it: the adaptive controller picks every substep's dt
+    /// (`simulation.adaptive`, the default) and the frame ends exactly at its end time;
+    /// `each` runs after every substep.
+    fn frame_adaptive(&mut self, mut each: impl FnMut(&CpuSim)) {
+        self.twin.begin_frame();
+        while self.twin.substep_timed(&mut |_, _| {}) {
+            self.after_step();
+            each(&self.twin);
+        }
+    }
+
+    /// The checks after a substep (`step`).
+    fn after_step(&mut self) {
         let st = self.twin.take_stats();
         if st.pressure_max >= self.twin.params.max_iterations {
             self.capped += 1;
@@ -213,7 +229,7 @@ fn pool() -> &'static Pool {
 /// and none more than one spacing above the free surface H = N V / A = 0.1 m, no solve at
 /// max_iterations, the density error below max_density_error at every substep, every particle
 /// strictly inside at every substep (`Run::step`). Measured at 2 s: at 1 s (the issue's time)
-/// the largest speed is still 3.8 cm/s (`dfsph_pool_settles_within_1_s`, ignored).
+/// the largest speed is still 3.5 cm/s (`dfsph_pool_settles_within_1_s`, ignored).
 #[test]
 fn dfsph_pool_settles() {
     let pool = pool();
@@ -226,7 +242,8 @@ fn dfsph_pool_settles() {
     assert!(pool.run.worst_density_error <= t.params.max_density_error);
 }
 
-/// The issue's 1 s: not met yet (3.8 cm/s at 1 s, 1 cm/s at 2 s). The cause is the free
+/// The issue's 1 s on the 0.1 m pool: not met yet (3.5 cm/s at 1 s, 1.5 cm/s at 2 s; at the
+/// issue's 0.25 m, `dfsph_issue_pool_settles_within_1_s`, 4.1 cm/s). The cause is the free
 /// surface, not the bulk: the top layer, 15 % short of rest density with no neighbours above
 /// (the cubic kernel's in-plane sum is 0.70 of the lattice's, each adjacent layer 0.15), carries
 /// no pressure and sinks about half a spacing into the layer below within the first frame (the
@@ -243,12 +260,111 @@ fn dfsph_pool_settles_within_1_s() {
     assert!(v < 0.02, "largest speed {v} m/s after 1 s");
 }
 
+/// The issue's pool: H = 0.25 m deep, nx x (0.25 / s) x nz particles of spacing s filling the
+/// floor of a box 0.35 m high, every key at its default, stepped as the CLI steps it (the
+/// adaptive controller, frames of 1/30 s) for `frames` frames. Per frame the largest speed and
+/// the top particle; the floor force over the last 0.2 s (every substep of the last 6 frames)
+/// against rho0 g H A (H = N V / A, the fluid's volume at rest density over the floor area).
+struct DeepPool {
+    vmax: Vec<f32>,
+    top: Vec<f32>,
+    /// H = N V / A, m.
+    surface: f32,
+    floor: f64,
+    run: Run,
+}
+
+fn deep_pool(s: f32, nx: u32, nz: u32, frames: u32, overrides: &[&str]) -> DeepPool {
+    let ny = (0.25 / s).round() as u32;
+    let (w, d) = (nx as f32 * s, nz as f32 * s);
+    let text = format!(
+        "name = \"pool\"\n[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [{w}, 0.35, {d}]\n\
+         [[fluid]]\nmin = [0.0, 0.0, 0.0]\nmax = [{w}, {}, {d}]\n[simulation]\nspacing = {s}\n",
+        ny as f32 * s
+    );
+    let setup = setup_of(&text, overrides);
+    let mut run = Run::new(setup.clone());
+    run.twin.step_cfg = setup.step;
+    if overrides.is_empty() {
+        assert_eq!(run.twin.params.viscosity, 1e-6, "water's viscosity is the default");
+        assert_eq!(run.twin.step_cfg.adaptive, 1, "the adaptive step is the default");
+    }
+    let p = run.twin.params;
+    let surface = p.mass / p.rest_density * run.twin.pos.len() as f32 / (w * d);
+    let (mut vmax, mut top) = (Vec::new(), Vec::new());
+    let (mut floor, mut n) = (0.0f64, 0u32);
+    for f in 0..frames {
+        run.frame_adaptive(|t| {
+            if f + 6 >= frames {
+                let k: Vec<f32> = t.kappa.iter().zip(&t.kappa_v).map(|(a, b)| a + b).collect();
+                floor -= tidal::cpu::dfsph::wall_force(&t.params, &t.pos, &k, &t.boundary, |b| b == 4)[1];
+                n += 1;
+            }
+        });
+        vmax.push(run.max_speed());
+        if std::env::var("POOL_WHERE").is_ok() {
+            let t = &run.twin;
+            let mut sp: Vec<(f32, [f32; 4], usize)> = t.vel.iter().zip(&t.pos).enumerate().map(|(i, (v, x))| ((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt(), *x, i)).collect();
+            sp.sort_by(|a, b| b.0.partial_cmp(&a.0).unwrap());
+            let q = sp[sp.len() / 100].0;
+            let top3: Vec<String> = sp[..3].iter().map(|(v, x, i)| format!("{v:.3}@({:.3},{:.3},{:.3}) rho {:.0} k {:.2}", x[0], x[1], x[2], t.dens[*i][0], t.kappa[*i])).collect();
+            println!("f {f} p99 {q:.4} fastest {}", top3.join(" "));
+        }
+        top.push(run.twin.pos.iter().map(|x| x[1]).fold(f32::MIN, f32::max));
+    }
+    let weight = f64::from(p.mass) * run.twin.pos.len() as f64 * 9.81;
+    DeepPool { vmax, top, surface, floor: floor / f64::from(n.max(1)) / weight, run }
+}
+
+/// The issue's pool at its depth (`deep_pool`: 0.25 m, s = 0.01 m, 6 x 25 x 4 particles, 1 s),
+/// run once for the tests below.
+fn issue_pool() -> &'static DeepPool {
+    static POOL: std::sync::OnceLock<DeepPool> = std::sync::OnceLock::new();
+    POOL.get_or_init(|| deep_pool(0.01, 6, 4, 30, &[]))
+}
+
+/// The issue's pool at its depth, 1 s after release, stepped as the CLI steps it: no particle
+/// more than one spacing above the free surface H = N V / A at any frame, the bottom pressure
+/// (floor force over the last 0.2 s) within 2 % of rho0 g H, no solve at max_iterations, the
+/// density error below max_density_error at every substep, every particle strictly inside.
+#[test]
+fn dfsph_issue_pool_stands_and_weighs_rho_g_h() {
+    let pool = issue_pool();
+    let s = pool.run.twin.params.spacing;
+    let highest = pool.top.iter().cloned().fold(f32::MIN, f32::max);
+    println!(
+        "H = {:.4} m, highest particle over 1 s {highest:.4} m (H + {:.2} s), floor force / (rho0 g H A) = {:.4}, largest speed at 1 s {:.4} m/s",
+        pool.surface,
+        (highest - pool.surface) / s,
+        pool.floor,
+        pool.vmax.last().unwrap()
+    );
+    assert!(highest <= pool.surface + s, "a particle at y = {highest} m stands more than a spacing above H = {}", pool.surface);
+    assert!((pool.floor - 1.0).abs() < 0.02, "bottom pressure {} rho0 g H", pool.floor);
+    assert_eq!(pool.run.capped, 0, "a constant-density solve hit max_iterations");
+    assert!(pool.run.worst_density_error <= pool.run.twin.params.max_density_error);
+}
+
+/// The issue's first criterion on its pool: every particle slower than 2 cm/s after 1 s. Not
+/// met: 4.1 cm/s at 1 s (99 % of the particles below 2.8 cm/s), 2.8 cm/s at 2 s. The fastest
+/// particles are in the bulk (under pressure, at rest density), not at the surface. The
+/// column's centre of mass sinks 7 mm as the lattice melts, and it keeps creeping denser after
+/// 1 s. More XSPH does not help (fixed 1.23 ms steps: 2.8 cm/s at 1 s at 0.05, 0.1 and 3.1 at
+/// 0.2). At the `pool` built-in's spacing (1/32 m) the speed at 1 s is 10 cm/s (docs/physics.md,
+/// "The resting pool").
+#[test]
+#[ignore]
+fn dfsph_issue_pool_settles_within_1_s() {
+    let v = *issue_pool().vmax.last().unwrap();
+    assert!(v < 0.02, "largest speed {v} m/s after 1 s");
+}
+
 /// Bottom pressure as an experiment measures it: the force of the fluid on the floor's boundary
 /// particles, averaged over the last 0.2 s of the settled pool, over the floor area, within 2 %
 /// of rho0 g H (H = fluid volume / floor area; the momentum balance makes the total vertical force
 /// on all walls the weight, so this checks that the side walls carry none of it, and that the
-/// fluid is at rest). Hydrostatics is scale-free (p / (rho0 g H) does not depend on H), so the
-/// 0.1 m pool stands for the issue's 0.25 m one. The interior particles' pressures fitted by a
+/// fluid is at rest). Hydrostatics is scale-free (p / (rho0 g H) does not depend on H); the
+/// issue's 0.25 m pool is checked too (`dfsph_issue_pool_stands_and_weighs_rho_g_h`). The interior particles' pressures fitted by a
 /// line are reported, not asserted: the cubic kernel's discrete gradient on the disordered packing
 /// is short of the continuous one, so the fitted slope is steeper than rho0 g (docs/physics.md).
 #[test]
@@ -361,7 +477,7 @@ fn explore_column() {
 
 /// A pool of nx x ny x nz particles of spacing 0.01 m filling the floor of a box twice its depth high.
 fn pool_text(nx: u32, ny: u32, nz: u32) -> String {
-    let s = 0.01f32;
+    let s: f32 = std::env::var("POOL_S").ok().and_then(|x| x.parse().ok()).unwrap_or(0.01);
     format!(
         "name = \"pool\"\n[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [{}, {}, {}]\n\
          [[fluid]]\nmin = [0.0, 0.0, 0.0]\nmax = [{}, {}, {}]\n[simulation]\nspacing = {s}\n",
@@ -385,6 +501,23 @@ fn explore_pool() {
     let setup = setup_of(&pool_text(dims[0], dims[1], dims[2]), &o);
     let mut t = twin(&setup);
     println!("n {} dt {} substeps {}", setup.pos.len(), setup.params.dt, setup.substeps);
+    let pre: u32 = std::env::var("POOL_PRE").ok().and_then(|x| x.parse().ok()).unwrap_or(0);
+    let tp = std::time::Instant::now();
+    for k in 0..pre {
+        t.step();
+        // POOL_PRE_DYN: the pre-roll runs the dynamics and zeroes the velocities once, at its end.
+        if std::env::var("POOL_PRE_DYN").is_err() || k + 1 == pre {
+            for v in t.vel.iter_mut() {
+                *v = [0.0; 4];
+            }
+        }
+        if k % 50 == 0 || k + 1 == pre {
+            let top = t.pos.iter().map(|x| x[1]).fold(f32::MIN, f32::max);
+            let (k_, u) = energy(&t);
+            println!("pre {k}: top {top:.4} U {u:.5e} K {k_:.2e} dt {:.2e}", t.dt());
+        }
+    }
+    println!("pre-roll {pre} substeps: {:.1} s", tp.elapsed().as_secs_f32());
     let e0 = energy(&t);
     let (mut acc, mut nacc) = ([0.0f64; 3], 0.0f64);
     for f in 0..frames {
@@ -533,4 +666,29 @@ fn reduce_sum_order() {
         s[k % REDUCE_WG] += x;
     }
     assert_eq!(reduce_sum(&v).to_bits(), tree(s).to_bits());
+}
+
+/// POOL_S (spacing, default 0.01), POOL_NX, POOL_NZ (default 6, 4), POOL_FRAMES (30): the
+/// issue's 0.25 m pool (`deep_pool`), printed per frame.
+#[test]
+#[ignore]
+fn explore_deep_pool() {
+    let env = |k: &str, d: f32| std::env::var(k).ok().and_then(|x| x.parse().ok()).unwrap_or(d);
+    let s = env("POOL_S", 0.01);
+    let t0 = std::time::Instant::now();
+    let o = std::env::var("POOL_SET").unwrap_or_default();
+    let o: Vec<&str> = o.split(',').filter(|s| !s.is_empty()).collect();
+    let pool = deep_pool(s, env("POOL_NX", 6.0) as u32, env("POOL_NZ", 4.0) as u32, env("POOL_FRAMES", 30.0) as u32, &o);
+    for (f, (v, t)) in pool.vmax.iter().zip(&pool.top).enumerate() {
+        println!("frame {f:3} vmax {v:.4} m/s top {t:.4} m (H + {:.2} s)", (t - pool.surface) / s);
+    }
+    println!(
+        "n {} s {s} H {:.4} floor {:.4} capped {} worst err {:.2e} {:.1} s",
+        pool.run.twin.pos.len(),
+        pool.surface,
+        pool.floor,
+        pool.run.capped,
+        pool.run.worst_density_error,
+        t0.elapsed().as_secs_f32()
+    );
 }

@@ -484,7 +484,7 @@ fn the_schema_is_read_from_the_structs() {
     assert_eq!(find("[output]", "export").shape.type_name(), "array of strings");
     assert_eq!(find("", "name").shape, Shape::Str);
     let top = shape::scene().field_names();
-    assert_eq!(top, ["name", "description", "domain", "fluid", "obstacle", "simulation", "material", "output", "mesh", "render", "camera", "diffuse"]);
+    assert_eq!(top, ["name", "description", "domain", "fluid", "obstacle", "emitter", "drain", "simulation", "material", "output", "mesh", "render", "camera", "diffuse"]);
 }
 
 #[test]

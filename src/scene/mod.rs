@@ -11,6 +11,7 @@ mod check;
 mod de;
 mod diffuse;
 mod domain;
+pub mod emitter;
 mod enums;
 mod fluid;
 pub mod json;
@@ -34,6 +35,7 @@ use toml::{Table, Value};
 pub use camera::{catmull_rom, frame_time, CameraCfg, CameraKey, Orbit, Pose};
 pub use diffuse::DiffuseCfg;
 pub use domain::{Domain, FaceSlip, TankMotion};
+pub use emitter::{Drain, Emitter, EmitterShape};
 pub use enums::{Backend, ExportFormat, Hashing, MeshFormat, Pass, Slip, Smoothing, Solver, SurfaceTensionModel};
 pub use fluid::FluidBlock;
 pub use material::Material;
@@ -82,6 +84,11 @@ pub struct Scene {
     /// Static obstacles (`[[obstacle]]`, src/scene/obstacle.rs).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub obstacle: Vec<Obstacle>,
+    /// Fluid sources and sinks (`[[emitter]]`, `[[drain]]`, src/scene/emitter.rs).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub emitter: Vec<Emitter>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub drain: Vec<Drain>,
     #[serde(default)]
     pub simulation: SimulationCfg,
     #[serde(default)]
@@ -470,6 +477,7 @@ impl Scene {
         self.camera.validate(self)?;
         self.diffuse.validate(self)?;
         obstacle::validate_obstacles(self)?;
+        emitter::validate_flow(self)?;
         // Checks across sections, once each is valid on its own.
         simulation::validate_time_step(self)?;
         self.material.validate_forces(self)

@@ -76,6 +76,10 @@ pub struct SimulationCfg {
     /// 125 smaller cells searched, fewer candidates beyond h). Results are the same.
     #[default = 1]
     pub cells_per_h: u32,
+    /// Capacity of the particle buffers with `[[emitter]]`s (particles); default: the initial
+    /// count plus what the emitters add before they stop or the run ends. Emission stops when full.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_particles: Option<u32>,
 }
 
 /// Allowed `smoothing_ratio`.

@@ -101,6 +101,8 @@ pub struct FrameDriver<'c> {
     pub chunk: u32,
     /// Told the substeps done and the estimated total after each chunk of a frame.
     pub on_substeps: Option<Box<dyn FnMut(SubstepProgress) + 'c>>,
+    /// What the frames noticed for the log (emission stopped at the capacity); the run takes them.
+    pub notes: Vec<String>,
 }
 
 impl<'c> FrameDriver<'c> {
@@ -124,6 +126,7 @@ impl<'c> FrameDriver<'c> {
             last_frame_substeps: 0,
             chunk: timestep::MAX_CHUNK,
             on_substeps: None,
+            notes: Vec::new(),
         })
     }
 
@@ -225,6 +228,27 @@ impl<'c> FrameDriver<'c> {
             let ran = self.run_substeps(req.frame, req.substeps, &mut timings, &mut host, &mut out)?;
             self.sim.steps += ran;
             self.keys_ready = false;
+            if self.sim.flow.is_some() {
+                // Emitters and drains at the frame's end (sim/emitter): the drain's new count is
+                // read back before the emission and the render use it.
+                let mut rec = Self::recorder(ctx, self.clock, &mut self.timer, &mut timings, "tidal.drain");
+                let drained = self.sim.encode_drain(&mut rec)?;
+                host.extend(&std::mem::take(&mut rec.host));
+                rec.submit();
+                let n = if drained { self.sim.drain_count(ctx)? } else { self.sim.num_particles() };
+                let mut rec = Self::recorder(ctx, self.clock, &mut self.timer, &mut timings, "tidal.emitter");
+                let t_end = self.sim.frame_start;
+                let report = self.sim.encode_emit(&mut rec, t_end, n)?;
+                host.extend(&std::mem::take(&mut rec.host));
+                rec.submit();
+                if report.filled {
+                    self.notes.push(format!(
+                        "frame {}: the particle buffers are full ({} particles, simulation.max_particles): emission stopped",
+                        req.frame,
+                        self.sim.capacity
+                    ));
+                }
+            }
             if self.sim.diffuse.is_some() {
                 // Spray, foam and bubbles, once per frame after its substeps (sim/diffuse).
                 let mut rec = Self::recorder(ctx, self.clock, &mut self.timer, &mut timings, "tidal.diffuse");

@@ -9,6 +9,8 @@ pub mod cubic;
 pub mod dfsph;
 pub mod density;
 pub mod diffuse;
+pub mod drain;
+pub mod emitter;
 pub mod energy;
 pub mod forces;
 pub mod integrate;
@@ -431,7 +433,9 @@ impl CpuSim {
             bytemuck::cast_slice_mut::<T, u8>(&mut v).copy_from_slice(b);
             Ok(v)
         }
-        let n = self.pos.len();
+        // The count is the checkpoint's (emitters and drains change it).
+        let n = crate::sim::section(sections, "cpu.pos")?.len() / 16;
+        self.params.num_particles = n as u32;
         self.pos = take(sections, "cpu.pos", n)?;
         self.vel = take(sections, "cpu.vel", n)?;
         self.id = take(sections, "cpu.id", n)?;

@@ -55,6 +55,8 @@ pub const FILES: &[ShaderFile] = shader_files![
     "sim/diffuse_spawn",
     "sim/diffuse_advect",
     "sim/diffuse_compact",
+    "sim/emitter",
+    "sim/drain",
     "render/spheres",
     "render/background",
     "render/depth",

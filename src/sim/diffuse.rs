@@ -101,7 +101,7 @@ impl DiffuseParams {
 }
 
 /// A multi-level exclusive prefix sum of `n` u32 from `input` into `output` (sim/scan).
-struct Scan {
+pub(crate) struct Scan {
     blocks: Vec<Kernel>,
     adds: Vec<Kernel>,
     ns: Vec<u32>,
@@ -109,7 +109,7 @@ struct Scan {
 }
 
 impl Scan {
-    fn new(ctx: &GpuContext, input: &wgpu::Buffer, output: &wgpu::Buffer, n: u32) -> Result<Scan> {
+    pub(crate) fn new(ctx: &GpuContext, input: &wgpu::Buffer, output: &wgpu::Buffer, n: u32) -> Result<Scan> {
         let m = Module::load(ctx, "sim/scan")?;
         let wg = shader::SCAN_WORKGROUP_SIZE;
         let mut levels = Vec::new();
@@ -151,7 +151,7 @@ impl Scan {
         Ok(Scan { blocks, adds, ns: levels.iter().map(|l| l.n).collect(), _levels: levels })
     }
 
-    fn encode(&self, pass: &mut wgpu::ComputePass<'_>) {
+    pub(crate) fn encode(&self, pass: &mut wgpu::ComputePass<'_>) {
         for (k, n) in self.blocks.iter().zip(&self.ns) {
             k.dispatch(pass, *n);
         }

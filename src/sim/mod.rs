@@ -11,6 +11,8 @@ pub mod cells;
 pub mod density;
 pub mod diffuse;
 pub mod divergence;
+pub mod drain;
+pub mod emitter;
 pub mod factor;
 pub mod forces;
 pub mod hybrid;
@@ -60,6 +62,9 @@ pub enum Stage {
     DiffuseSpawn,
     DiffuseAdvect,
     DiffuseCompact,
+    // Emitters and drains (sim/emitter, sim/drain), at a frame's end when the scene has them.
+    Emitter,
+    Drain,
 }
 
 impl Stage {
@@ -106,6 +111,8 @@ impl Stage {
             Stage::DiffuseSpawn => "diffuse_spawn",
             Stage::DiffuseAdvect => "diffuse_advect",
             Stage::DiffuseCompact => "diffuse_compact",
+            Stage::Emitter => "emitter",
+            Stage::Drain => "drain",
         }
     }
 }
@@ -192,6 +199,18 @@ pub struct Simulation {
     /// their kernels (the CPU backend's twin keeps its own state).
     pub diffuse: Option<diffuse::DiffuseParams>,
     diffuse_gpu: Option<Box<diffuse::DiffuseStages>>,
+    /// Emitters and drains (None without): the plan, and on the GPU backend their stages.
+    pub flow: Option<emitter::Flow>,
+    flow_gpu: Option<Box<FlowStages>>,
+    /// The particle count at setup (checkpoints are matched on it) and the buffers' capacity.
+    pub initial_particles: u32,
+    pub capacity: u32,
+}
+
+/// The emitter and drain stages on the GPU.
+struct FlowStages {
+    emitter: emitter::EmitterStage,
+    drain: Option<drain::DrainStage>,
 }
 
 impl Simulation {
@@ -209,7 +228,13 @@ impl Simulation {
         let mut step_cfg = setup.step;
         let levels = scan_level_count(setup.params.grid_dims[3], shader::SCAN_WORKGROUP_SIZE);
         step_cfg.num_args = timestep::args_words(levels) as u32;
-        let buffers = Buffers::new(ctx, &setup.params, &setup.table, &step_cfg, shader::SCAN_WORKGROUP_SIZE, setup.diffuse.as_ref(), &setup.obstacles.packed);
+        // Per-particle buffers hold the capacity (emitters); the stages see the live count.
+        let capacity = setup.capacity.max(n as u32);
+        let sized = SimParams { num_particles: capacity, ..setup.params };
+        let buffers = Buffers::new(ctx, &sized, &setup.table, &step_cfg, shader::SCAN_WORKGROUP_SIZE, setup.diffuse.as_ref(), &setup.obstacles.packed);
+        if capacity != n as u32 {
+            ctx.queue.write_buffer(&buffers.params, 0, bytemuck::bytes_of(&setup.params));
+        }
         if buffers.scan_levels.len() != levels {
             return Err(TidalError::Other(format!("internal: {} scan levels, {levels} expected", buffers.scan_levels.len())));
         }
@@ -252,7 +277,18 @@ impl Simulation {
             (Engine::Gpu(_), Some(d)) => Some(Box::new(diffuse::DiffuseStages::new(ctx, &buffers, d, n as u32)?)),
             _ => None,
         };
+        let flow_gpu = match (&engine, &setup.flow) {
+            (Engine::Gpu(_), Some(f)) => Some(Box::new(FlowStages {
+                emitter: emitter::EmitterStage::new(ctx, &buffers, f, f.max_layers(f64::from(step_cfg.frame_len)))?,
+                drain: if f.drains.is_empty() { None } else { Some(drain::DrainStage::new(ctx, &buffers, &f.drains, capacity)?) },
+            })),
+            _ => None,
+        };
         let mut sim = Simulation {
+            flow: setup.flow.clone(),
+            flow_gpu,
+            initial_particles: n as u32,
+            capacity,
             params: setup.params,
             step_cfg,
             table: setup.table,
@@ -265,6 +301,10 @@ impl Simulation {
             diffuse: setup.diffuse,
             diffuse_gpu,
         };
+        if sim.flow.is_some() {
+            // The layers due at time 0, and the drains, before the first frame.
+            sim.flow_step(ctx, 0.0)?;
+        }
         let mut rec = Recorder::untimed(ctx, "tidal.analyse");
         sim.encode_analyse(&mut rec)?;
         rec.submit();
@@ -335,7 +375,7 @@ impl Simulation {
         let Engine::Gpu(k) = &self.engine else {
             return Err(TidalError::Other(format!("internal: stage {} recorded for the GPU on a CPU-backend simulation", stage.name())));
         };
-        if Stage::DIFFUSE.contains(&stage) {
+        if Stage::DIFFUSE.contains(&stage) || matches!(stage, Stage::Emitter | Stage::Drain) {
             return Err(TidalError::Other(format!("internal: {} runs once per frame (encode_diffuse), not as a substep stage", stage.name())));
         }
         let n = self.params.num_particles;
@@ -366,6 +406,7 @@ impl Simulation {
             Stage::Integrate => k.integrate.dispatch(pass, n),
             Stage::Factor | Stage::Divergence | Stage::Nonpressure | Stage::Pressure => {}
             Stage::DiffusePotential | Stage::DiffuseSpawn | Stage::DiffuseAdvect | Stage::DiffuseCompact => {}
+            Stage::Emitter | Stage::Drain => {}
             },
         })
     }
@@ -435,6 +476,7 @@ impl Simulation {
             Stage::Integrate => k.integrate.dispatch_indirect(pass, args, p),
             Stage::Factor | Stage::Divergence | Stage::Nonpressure | Stage::Pressure => {}
             Stage::DiffusePotential | Stage::DiffuseSpawn | Stage::DiffuseAdvect | Stage::DiffuseCompact => {}
+            Stage::Emitter | Stage::Drain => {}
             },
         })
     }
@@ -579,6 +621,9 @@ impl Simulation {
             };
             if s.done != 0 {
                 self.steps += u64::from(s.substeps);
+                if self.flow.is_some() {
+                    self.flow_step(ctx, self.frame_start)?;
+                }
                 if self.diffuse.is_some() {
                     let mut rec = Recorder::untimed(ctx, "tidal.diffuse");
                     self.encode_diffuse(&mut rec)?;
@@ -658,7 +703,11 @@ impl Simulation {
     /// the buffers the renderer and readbacks use, for rendering a loaded frame: positions,
     /// velocities, ids, (rho, p) and (n, class). It does not touch the step engine's own state
     /// (the CPU backend's twin), so no step may follow it.
-    pub fn load_state(&self, ctx: &GpuContext, s: &GpuState) -> Result<()> {
+    pub fn load_state(&mut self, ctx: &GpuContext, s: &GpuState) -> Result<()> {
+        if self.flow.is_some() && s.pos.len() <= self.capacity as usize && s.pos.len() != self.params.num_particles as usize {
+            // A cached frame of a scene with emitters or drains: its own count.
+            self.set_count(ctx, s.pos.len() as u32);
+        }
         let n = self.params.num_particles as usize;
         let lens = [s.pos.len(), s.vel.len(), s.ids.len(), s.dens.len(), s.normal.len()];
         if lens.iter().any(|&l| l != n) {
@@ -790,6 +839,106 @@ impl GpuState {
     }
 }
 
+/// Emitters and drains (`sim::emitter`, `sim::drain`): the particle count changes at frame ends.
+impl Simulation {
+    /// The live count becomes `n`: the parameters' loop bound and the controller's running
+    /// arguments of the per-particle stages (and DFSPH's solves'), applied before the next
+    /// submission.
+    pub fn set_count(&mut self, ctx: &GpuContext, n: u32) {
+        self.params.num_particles = n;
+        match &mut self.engine {
+            Engine::Cpu(twin) => twin.params.num_particles = n,
+            Engine::Gpu(k) => {
+                let off = std::mem::offset_of!(SimParams, num_particles) as u64;
+                ctx.queue.write_buffer(&self.buffers.params, off, bytemuck::bytes_of(&n));
+                let (particles, _) = k.sort.args(n);
+                let words = [particles, particles].concat();
+                ctx.queue.write_buffer(&self.buffers.step_args_on, timestep::slot_offset(timestep::SLOT_REDUCE), bytemuck::cast_slice(&words));
+                if let Some(d) = &k.dfsph {
+                    ctx.queue.write_buffer(&self.buffers.dfsph_args_on, 0, bytemuck::cast_slice(&d.pressure.args_on(n)));
+                }
+            }
+        }
+    }
+
+    /// Records the drain stage (GPU), or runs its twin (CPU, timed as a host row); false when
+    /// the scene has no drain. The count is then `drain_count`'s.
+    pub fn encode_drain(&mut self, rec: &mut Recorder) -> Result<bool> {
+        let Some(flow) = &self.flow else { return Ok(false) };
+        if flow.drains.is_empty() {
+            return Ok(false);
+        }
+        match &mut self.engine {
+            Engine::Cpu(twin) => {
+                let t0 = std::time::Instant::now();
+                crate::cpu::drain::drain(&flow.drains, &mut twin.pos, &mut twin.vel, &mut twin.id, &mut twin.kappa, &mut twin.kappa_v);
+                rec.host.add(Stage::Drain.name(), t0.elapsed().as_secs_f64() * 1e3, Clock::Host);
+            }
+            Engine::Gpu(_) => {
+                if let Some(d) = self.flow_gpu.as_ref().and_then(|f| f.drain.as_ref()) {
+                    d.encode(rec, &self.buffers, self.params.num_particles)?;
+                }
+            }
+        }
+        Ok(true)
+    }
+
+    /// The live count after `encode_drain` (submitted): on the GPU read back, waiting for it.
+    pub fn drain_count(&self, ctx: &GpuContext) -> Result<u32> {
+        match (&self.engine, self.flow_gpu.as_ref().and_then(|f| f.drain.as_ref())) {
+            (Engine::Cpu(twin), _) => Ok(twin.pos.len() as u32),
+            (Engine::Gpu(_), Some(d)) => {
+                let v: Vec<u32> = readback::read_buffer(ctx, &d.count, 1)?;
+                v.first().copied().ok_or_else(|| TidalError::Device("internal: empty drain count readback".into()))
+            }
+            (Engine::Gpu(_), None) => Ok(self.params.num_particles),
+        }
+    }
+
+    /// Records the layers due by time `t` (s) after a drain left `n` particles, sets the new
+    /// count and, when it changed, re-analyses the state (densities, normals, sorted order) as
+    /// at setup. On the CPU backend the twins run now.
+    pub fn encode_emit(&mut self, rec: &mut Recorder, t: f64, n: u32) -> Result<emitter::FlowReport> {
+        let Some(flow) = &mut self.flow else { return Ok(Default::default()) };
+        let old = self.params.num_particles;
+        let (layers, mut report) = flow.due(t, n);
+        report.removed = old.saturating_sub(n);
+        if !layers.is_empty() {
+            match &mut self.engine {
+                Engine::Cpu(twin) => {
+                    let t0 = std::time::Instant::now();
+                    crate::cpu::emitter::emit(&layers, &flow.points, &mut twin.pos, &mut twin.vel, &mut twin.id, &mut twin.kappa, &mut twin.kappa_v);
+                    rec.host.add(Stage::Emitter.name(), t0.elapsed().as_secs_f64() * 1e3, Clock::Host);
+                }
+                Engine::Gpu(_) => {
+                    if let Some(f) = self.flow_gpu.as_mut() {
+                        f.emitter.encode(rec, &self.buffers, &layers)?;
+                    }
+                }
+            }
+        }
+        let total = n + report.emitted;
+        if total != old || report.removed > 0 {
+            self.set_count(rec.ctx(), total);
+            self.encode_analyse(rec)?;
+        }
+        Ok(report)
+    }
+
+    /// A frame end's drain and emission on their own submissions, waiting for them.
+    pub fn flow_step(&mut self, ctx: &GpuContext, t: f64) -> Result<emitter::FlowReport> {
+        let mut rec = Recorder::untimed(ctx, "tidal.drain");
+        let drained = self.encode_drain(&mut rec)?;
+        rec.submit();
+        let n = if drained { self.drain_count(ctx)? } else { self.params.num_particles };
+        let mut rec = Recorder::untimed(ctx, "tidal.emitter");
+        let r = self.encode_emit(&mut rec, t, n)?;
+        rec.submit();
+        ctx.wait()?;
+        Ok(r)
+    }
+}
+
 /// Checkpoints (`crate::checkpoint`): the state a resumed run needs to continue bit for bit.
 impl Simulation {
     /// Which engine's state a checkpoint holds: a GPU state cannot resume on the CPU twins.
@@ -801,10 +950,11 @@ impl Simulation {
     /// `buffers::CHECKPOINT` (GPU backend) or the CPU twin's vectors (CPU backend). Waits for
     /// the GPU; call it between frames.
     pub fn save_state(&self, ctx: &GpuContext) -> Result<Vec<(String, Vec<u8>)>> {
+        let flow = self.flow.as_ref().map(|f| ("flow".to_string(), bytemuck::cast_slice(&f.words(self.params.num_particles)).to_vec()));
         if let Engine::Cpu(twin) = &self.engine {
-            return Ok(twin.save_state());
+            return Ok(twin.save_state().into_iter().chain(flow).collect());
         }
-        let mut out = Vec::new();
+        let mut out: Vec<(String, Vec<u8>)> = flow.into_iter().collect();
         for &name in buffers::CHECKPOINT {
             let buf = self.buffers.by_name(name).ok_or_else(|| TidalError::Other(format!("internal: no buffer `{name}` to checkpoint")))?;
             out.push((name.to_string(), readback::read_buffer::<u8>(ctx, buf, buf.size() as usize)?));
@@ -815,6 +965,16 @@ impl Simulation {
     /// Puts back a state from `save_state` and the step count it was taken at (applied before
     /// the next submission).
     pub fn restore_state(&mut self, ctx: &GpuContext, sections: &[(String, Vec<u8>)], steps: u64) -> Result<()> {
+        if let Some(f) = &mut self.flow {
+            // The live count, next id and each emitter's progress at the checkpoint.
+            let bytes = section(sections, "flow")?;
+            let words: Vec<u32> = bytes.chunks_exact(4).map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+            let n = f.restore(&words)?;
+            if n > self.capacity {
+                return Err(TidalError::Other(format!("checkpoint: {n} particles, this run's buffers hold {}", self.capacity)));
+            }
+            self.set_count(ctx, n);
+        }
         if let Engine::Cpu(twin) = &mut self.engine {
             twin.restore_state(sections)?;
             upload_twin(ctx, &self.buffers, twin);

@@ -34,6 +34,10 @@ pub struct SimSetup {
     pub tank: Option<crate::scene::TankMotion>,
     /// Spray, foam and bubbles (`[diffuse]`), None when off.
     pub diffuse: Option<crate::sim::diffuse::DiffuseParams>,
+    /// Emitters and drains (`sim::emitter::Flow`), None without; and the particle buffers'
+    /// capacity (`Scene::max_particles`; the initial count without emitters).
+    pub flow: Option<crate::sim::emitter::Flow>,
+    pub capacity: u32,
 }
 
 /// Grid dimensions for a domain and cell edge: ceil(extent / cell), at least 1 (checked
@@ -246,6 +250,8 @@ impl SimSetup {
         let obstacles = if dfsph { add_obstacles(scene, h, spacing, &mut boundary, &mut sampled)? } else { Obstacles::default() };
         let obstacle_no_slip = if obstacles.solids.iter().any(|s| s.face_bit() == OBSTACLE_NO_SLIP_BIT) { OBSTACLE_NO_SLIP_BIT } else { 0 };
         let n = sampled.pos.len() as u32;
+        // Obstacles may have removed particles: the emitters' share is added to the count left.
+        let capacity = (scene.max_particles() - scene.particle_count() as u64 + u64::from(n)).max(u64::from(n)).min(u64::from(u32::MAX)) as u32;
         let params = SimParams {
             domain_min: [scene.domain.min[0], scene.domain.min[1], scene.domain.min[2], 0.0],
             domain_max: [scene.domain.max[0], scene.domain.max[1], scene.domain.max[2], 0.0],
@@ -312,6 +318,8 @@ impl SimSetup {
                 (b, _) => b,
             },
             tank: scene.domain.motion,
+            flow: crate::sim::emitter::Flow::from_scene(scene, n, capacity),
+            capacity,
         })
     }
 }

@@ -101,8 +101,6 @@ pub struct FrameDriver<'c> {
     pub chunk: u32,
     /// Told the substeps done and the estimated total after each chunk of a frame.
     pub on_substeps: Option<Box<dyn FnMut(SubstepProgress) + 'c>>,
-    /// What the frames noticed for the log (emission stopped at the capacity); the run takes them.
-    pub notes: Vec<String>,
 }
 
 impl<'c> FrameDriver<'c> {
@@ -126,7 +124,6 @@ impl<'c> FrameDriver<'c> {
             last_frame_substeps: 0,
             chunk: timestep::MAX_CHUNK,
             on_substeps: None,
-            notes: Vec::new(),
         })
     }
 
@@ -242,7 +239,7 @@ impl<'c> FrameDriver<'c> {
                 host.extend(&std::mem::take(&mut rec.host));
                 rec.submit();
                 if report.filled {
-                    self.notes.push(format!(
+                    self.hashing.notes.push(format!(
                         "frame {}: the particle buffers are full ({} particles, simulation.max_particles): emission stopped",
                         req.frame,
                         self.sim.capacity

@@ -384,7 +384,9 @@ impl Running<'_, '_> {
             }
             let t0 = Instant::now();
             let particles = reader.next_frame()?;
-            if particles.pos.len() != n {
+            // With emitters or drains each cached frame has its own count, up to the capacity.
+            let varying = self.driver.sim.flow.is_some() && particles.pos.len() <= self.driver.sim.capacity as usize;
+            if particles.pos.len() != n && !varying {
                 return Err(TidalError::Other(format!(
                     "{}: {} particles, but the scene has {n}",
                     cf.ply.display(),
@@ -448,7 +450,7 @@ fn step_line(setup: &SimSetup) -> String {
 /// the memory estimate and the time step.
 fn announce(events: &Sender<Event>, scene: &Scene, setup: &SimSetup, memory: &str) -> Option<String> {
     let warning = crate::collapse::compressibility_warning(scene, setup.params.dt, setup.params.h);
-    for line in warning.iter().cloned().chain([memory.to_string(), step_line(setup)]).chain(setup.obstacle_line()) {
+    for line in warning.iter().cloned().chain([memory.to_string(), step_line(setup)]).chain(setup.obstacle_line()).chain(setup.flow_line()) {
         let _ = events.send(Event::Log(line));
     }
     warning
@@ -520,6 +522,7 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
     notes.extend(r.diffuse_note.clone());
     notes.extend(warning);
     notes.extend(setup.obstacle_line());
+    notes.extend(setup.flow_line().map(|l| format!("{l}; {} at the end", crate::scene::fmt_count(u64::from(r.driver.sim.num_particles())))));
     let (written, stats) = (r.written, std::mem::take(&mut r.stats));
     // Finish every output even after an error, so frames already written stay whole.
     let end = match &result {

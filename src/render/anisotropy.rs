@@ -66,7 +66,7 @@ impl Anisotropy {
     /// Buffers and kernels for `sim`'s particles over the domain, with neighbour radius from
     /// `spacing` (m).
     pub fn new(ctx: &GpuContext, sim: &Simulation, domain_min: [f32; 3], domain_max: [f32; 3], spacing: f32) -> Result<Anisotropy> {
-        let n = sim.num_particles() as u64;
+        let n = sim.capacity as u64; // emitters: sized for the most particles
         let (cell, dims) = grid(domain_min, domain_max, crate::cpu::anisotropy::RADIUS_SPACINGS * spacing);
         let cells = dims[0] as u64 * dims[1] as u64 * dims[2] as u64;
         let module = Module::load(ctx, "render/anisotropy")?;

@@ -186,7 +186,7 @@ impl Emitter {
         c.vec3("center", self.center)?;
         c.vec3("normal", self.normal)?;
         let len = super::check::norm(self.normal.map(f64::from));
-        if !(len >= 1e-6) {
+        if len.is_nan() || len < 1e-6 {
             return Err(c.err("normal", format!("{} has length {}; allowed: at least 1e-6 (it is normalised)", fmt3(self.normal), fmt_f32(len as f32))));
         }
         if let Some(t) = self.tangent {

@@ -67,8 +67,8 @@ impl MemoryEstimate {
     /// The estimate for a validated scene; `cpu_adapter`: the device is a CPU adapter (the
     /// `auto` backend then steps on the CPU twin). Err names the keys of a size that overflows.
     pub fn of(scene: &Scene, cpu_adapter: bool) -> Result<MemoryEstimate> {
-        let n = scene.particle_count() as u64;
-        let res = scene.resolution_key();
+        // With emitters the particle buffers hold `simulation.max_particles` (its default included).
+        let (n, res) = capacity_of(scene);
         let too_big = |what: &str, field: &str| scene.error(field, format!("the {what} is too large to hold in memory (its size overflows 64 bits)"));
         let cells = scene.grid().cells.ok_or_else(|| too_big("grid", "domain.max"))?;
         let (w, h) = (u64::from(scene.render.width), u64::from(scene.render.height));
@@ -172,11 +172,11 @@ impl MemoryEstimate {
     /// device's buffer limits, and the host's share (with a CPU adapter's, the whole) against
     /// `host_available` bytes (None: unknown). Names the keys of the largest part.
     pub fn check(&self, scene: &Scene, max_buffer: u64, max_binding: u64, host_available: Option<u64>) -> Result<()> {
-        let n = scene.particle_count() as u64;
+        let (n, res) = capacity_of(scene);
         let cells = scene.grid().cells.unwrap_or(u64::MAX);
         let pixels = u64::from(scene.render.width).saturating_mul(u64::from(scene.render.height));
         let largest = [
-            (n, 16, scene.resolution_key(), "a particle buffer", "particles"),
+            (n, 16, res, "a particle buffer", "particles"),
             (cells, 8, scene.resolution_key(), "the grid's ranges buffer", "cells"),
             (pixels, 8, "render.width", "a render target", "pixels"),
             (if scene.diffuse.enabled { u64::from(scene.diffuse.max_particles) } else { 0 }, 16, "diffuse.max_particles", "a diffuse particle buffer", "diffuse particles"),
@@ -224,6 +224,17 @@ impl MemoryEstimate {
                 list.join(", ")
             ),
         ))
+    }
+}
+
+/// The particle buffers' capacity and the key that sets it: the initial count and the
+/// resolution key, or with emitters `simulation.max_particles`.
+fn capacity_of(scene: &Scene) -> (u64, &'static str) {
+    let n = scene.particle_count() as u64;
+    if scene.emitter.is_empty() {
+        (n, scene.resolution_key())
+    } else {
+        (scene.max_particles().max(n), "simulation.max_particles")
     }
 }
 

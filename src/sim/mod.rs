@@ -903,26 +903,35 @@ impl Simulation {
         let old = self.params.num_particles;
         let (layers, mut report) = flow.due(t, n);
         report.removed = old.saturating_sub(n);
-        if !layers.is_empty() {
-            match &mut self.engine {
-                Engine::Cpu(twin) => {
-                    let t0 = std::time::Instant::now();
-                    crate::cpu::emitter::emit(&layers, &flow.points, &mut twin.pos, &mut twin.vel, &mut twin.id, &mut twin.kappa, &mut twin.kappa_v);
-                    rec.host.add(Stage::Emitter.name(), t0.elapsed().as_secs_f64() * 1e3, Clock::Host);
-                }
-                Engine::Gpu(_) => {
-                    if let Some(f) = self.flow_gpu.as_mut() {
-                        f.emitter.encode(rec, &self.buffers, &layers)?;
-                    }
-                }
-            }
-        }
+        self.encode_emitter_stage(rec, &layers)?;
         let total = n + report.emitted;
         if total != old || report.removed > 0 {
             self.set_count(rec.ctx(), total);
             self.encode_analyse(rec)?;
         }
         Ok(report)
+    }
+
+    /// Records the emitter stage for `layers` (GPU), or runs its twin (CPU, timed as a host
+    /// row); the count is left to the caller (`set_count`).
+    pub fn encode_emitter_stage(&mut self, rec: &mut Recorder, layers: &[emitter::EmitLayer]) -> Result<()> {
+        let Some(flow) = &self.flow else { return Ok(()) };
+        if layers.is_empty() {
+            return Ok(());
+        }
+        match &mut self.engine {
+            Engine::Cpu(twin) => {
+                let t0 = std::time::Instant::now();
+                crate::cpu::emitter::emit(layers, &flow.points, &mut twin.pos, &mut twin.vel, &mut twin.id, &mut twin.kappa, &mut twin.kappa_v);
+                rec.host.add(Stage::Emitter.name(), t0.elapsed().as_secs_f64() * 1e3, Clock::Host);
+            }
+            Engine::Gpu(_) => {
+                if let Some(f) = self.flow_gpu.as_mut() {
+                    f.emitter.encode(rec, &self.buffers, layers)?;
+                }
+            }
+        }
+        Ok(())
     }
 
     /// A frame end's drain and emission on their own submissions, waiting for them.

@@ -134,9 +134,10 @@ pub fn device_capacity(max_binding: u64) -> (u64, u64) {
 /// binding (`max_binding`, bytes) or 32-bit indices.
 fn check_fits(scene: &Scene, max_binding: u64, cell_size: f32) -> Result<()> {
     let grid = scene.grid();
-    let count = scene.particle_count() as u64;
+    // With emitters the buffers hold `simulation.max_particles` (its default included).
+    let count = scene.max_particles().max(scene.particle_count() as u64);
     let (max_particles, max_cells) = device_capacity(max_binding);
-    let field = scene.resolution_key();
+    let field = if scene.emitter.is_empty() { scene.resolution_key() } else { "simulation.max_particles" };
     if count > max_particles || count > u32::MAX as u64 {
         return Err(scene.error(
             field,
@@ -205,6 +206,11 @@ fn add_obstacles(scene: &Scene, h: f32, spacing: f32, boundary: &mut Vec<[f32; 4
 }
 
 impl SimSetup {
+    /// The log line about the emitters and drains (rates, capacity); None without.
+    pub fn flow_line(&self) -> Option<String> {
+        self.flow.as_ref().map(|f| f.describe(self.params.num_particles))
+    }
+
     /// The log line about the obstacles: boundary particles (walls and per obstacle) and the
     /// fluid particles removed; None without obstacles.
     pub fn obstacle_line(&self) -> Option<String> {

@@ -254,7 +254,7 @@ impl Running<'_, '_> {
         let sections = sim.save_state(self.ctx)?;
         let meta = checkpoint::Meta {
             scene: self.scene,
-            particles: sim.num_particles(),
+            particles: sim.initial_particles,
             device: &self.ctx.info.name,
             engine: sim.engine_name(),
             frame: f,
@@ -589,7 +589,7 @@ fn open_driver<'c>(
 /// or 0 (simulate from the start) when there is none, saying which it chose and why.
 fn start_of_range(ctx: &GpuContext, scene: &Scene, driver: &mut FrameDriver<'_>, start: u32, events: &Sender<Event>) -> Result<u32> {
     let sim = &mut driver.sim;
-    let (ck, skipped) = checkpoint::find_before(scene, &ctx.info.name, sim.engine_name(), sim.num_particles(), start);
+    let (ck, skipped) = checkpoint::find_before(scene, &ctx.info.name, sim.engine_name(), sim.initial_particles, start);
     let passed = if skipped.is_empty() { String::new() } else { format!(" (passed over: {})", skipped.join("; ")) };
     let Some(ck) = ck else {
         let _ = events.send(Event::Log(format!(
@@ -618,7 +618,7 @@ fn resume(ctx: &GpuContext, scene: &Scene, driver: &mut FrameDriver<'_>, outputs
         ));
     }
     let sim = &mut driver.sim;
-    let ck = checkpoint::find_for_resume(scene, &ctx.info.name, sim.engine_name(), sim.num_particles(), outputs.resume_limit())?;
+    let ck = checkpoint::find_for_resume(scene, &ctx.info.name, sim.engine_name(), sim.initial_particles, outputs.resume_limit())?;
     sim.restore_state(ctx, &ck.sections, ck.header.steps)?;
     let f = ck.header.frame;
     let _ = events.send(Event::Log(format!(

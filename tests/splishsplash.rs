@@ -284,7 +284,7 @@ fn bad_json_scenes_are_scene_errors_naming_the_path_and_value() {
     let cases: &[(&str, &[&str])] = &[
         ("syntax.json", &["JSON syntax error at line 5, column 3", "expected `,` or `}`", "\"simulationMethod\": 4"]),
         ("dynamic_body.json", &["field `RigidBodies[1].isDynamic`", "true", "dynamic rigid bodies are not supported yet"]),
-        ("emitter.json", &["field `Emitters[0]`", "emitters are not supported yet"]),
+        ("emitter_type.json", &["field `Emitters[0].type`", "3 is not an emitter type", "allowed: 0 (box), 1 (circle)"]),
         ("mesh_missing.json", &["field `RigidBodies[1].geometryFile`", "\"../meshes/pillar.obj\" not found", "relative to the scene file's folder"]),
         ("no_domain.json", &["field `RigidBodies`", "the domain cannot be derived", "\"mapInvert\": true"]),
         ("wall_not_box.json", &["field `RigidBodies[0].geometryFile`", "octahedron.obj (6 distinct vertices)", "must be an axis-aligned box mesh"]),
@@ -347,4 +347,30 @@ fn convert_refuses_to_overwrite_without_force_and_checks_its_arguments() {
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
         assert!(stderr(&o).contains(says), "{args:?}: {}", stderr(&o));
     }
+}
+
+/// `Emitters` become `[[emitter]]`s: a box emitter (type 0) a rectangle of `width` x `height`
+/// particle diameters emitting along x; a circle (type 1) rotated 90 degrees about z a disc
+/// emitting along y, with its start and end times; the scene then loads and its lattices hold
+/// the points SPlisHSPlasH emits (16 for 4 x 4; 21 within the 5-wide circle).
+#[test]
+fn emitters_map_to_emitter_entries() {
+    let path = fixture("emitters.json");
+    let m = to_table(&std::fs::read_to_string(&path).unwrap(), path.to_str().unwrap()).unwrap();
+    let e = m.table["emitter"].as_array().unwrap();
+    assert_eq!(e.len(), 2);
+    assert_eq!(get(&m.table, "emitter[0].shape").as_str(), Some("rectangle"));
+    let size = get(&m.table, "emitter[0].size").as_array().unwrap().iter().map(|v| v.as_float().unwrap()).collect::<Vec<_>>();
+    assert!((size[0] - 0.1).abs() < 1e-9 && (size[1] - 0.1).abs() < 1e-9, "{size:?}");
+    close3(f3(&m.table, "emitter[0].normal"), [1.0, 0.0, 0.0], "emitter[0].normal");
+    close3(f3(&m.table, "emitter[0].center"), [0.5, 0.3, 0.15], "emitter[0].center");
+    assert_eq!(get(&m.table, "emitter[1].shape").as_str(), Some("disc"));
+    assert!((f(&m.table, "emitter[1].radius") - 0.0625).abs() < 1e-9);
+    close3(f3(&m.table, "emitter[1].normal"), [0.0, 1.0, 0.0], "emitter[1].normal");
+    assert!((f(&m.table, "emitter[1].speed") - 2.0).abs() < 1e-12);
+    assert!((f(&m.table, "emitter[1].start") - 0.05).abs() < 1e-12 && (f(&m.table, "emitter[1].stop") - 0.5).abs() < 1e-12);
+    let scene = Scene::load(path.to_str().unwrap(), &[]).unwrap();
+    let s = scene.spacing();
+    assert_eq!(scene.emitter[0].points(s).len(), 16);
+    assert_eq!(scene.emitter[1].points(s).len(), 21);
 }

@@ -761,6 +761,65 @@ fn fluid_models(root: &mut Obj, ids: &mut Vec<(String, String)>, fluid: &mut Vec
 }
 
 /// Rigid bodies: the inverted box is the domain, every other static body an `[[obstacle]]`.
+/// `Emitters` as `[[emitter]]`s. SPlisHSPlasH emits along the rotated x axis a `width` x `height`
+/// lattice of particle diameters `d = 2 r` (type 0, spanned by the rotated z and y axes), or the
+/// points of a `width` x `width` lattice within `width d / 2` of the centre (type 1), one layer
+/// each time the last has moved `d` at `velocity`, from `emitStartTime` to `emitEndTime`: tidal's
+/// rectangle of `size = [width d, height d]` with `tangent` the rotated z, or disc of that
+/// radius, whose lattices are the same points.
+fn emitters(root: &mut Obj, r: f64, ids: &mut Vec<(String, String)>, cx: &mut Cx) -> Result<Vec<Value>> {
+    let mut out = Vec::new();
+    let d = 2.0 * r;
+    for mut e in root.list("Emitters", cx)? {
+        let count = |e: &mut Obj, key: &str, cx: &Cx| -> Result<f64> {
+            let p = e.key(key);
+            match e.int(key, cx)? {
+                None => Ok(5.0),
+                Some(k) if (1..=100_000).contains(&k) => Ok(k as f64),
+                Some(k) => Err(cx.err(&p, format!("{k} is out of range; allowed: 1..=100000 particles"))),
+            }
+        };
+        let width = count(&mut e, "width", cx)?;
+        let height = count(&mut e, "height", cx)?;
+        let tp = e.key("type");
+        let kind = e.int("type", cx)?.unwrap_or(0);
+        let (q, _, _) = rotation(&mut e, cx)?;
+        let tr = e.vec3("translation", cx)?.unwrap_or(DVec3::ZERO);
+        let mut o = Table::new();
+        match kind {
+            0 => {
+                o.insert("shape".into(), Value::String("rectangle".into()));
+                o.insert("size".into(), Value::Array(vec![float(width * d), float(height * d)]));
+                o.insert("tangent".into(), floats(q * DVec3::Z));
+            }
+            1 => {
+                o.insert("shape".into(), Value::String("disc".into()));
+                o.insert("radius".into(), float(0.5 * width * d));
+                if height != 5.0 && height != width {
+                    cx.note(&e.key("height"), "is not used by a circle emitter (type 1): its diameter is `width` particles");
+                }
+            }
+            k => return Err(cx.err(&tp, format!("{k} is not an emitter type; allowed: 0 (box), 1 (circle)"))),
+        }
+        o.insert("center".into(), floats(tr));
+        o.insert("normal".into(), floats(q * DVec3::X));
+        o.insert("speed".into(), float(e.num_or("velocity", 1.0, cx)?));
+        let start = e.num_or("emitStartTime", 0.0, cx)?;
+        if start != 0.0 {
+            o.insert("start".into(), float(start));
+        }
+        if let Some(stop) = e.num("emitEndTime", cx)? {
+            o.insert("stop".into(), float(stop));
+        }
+        let id = e.string("id", cx)?.unwrap_or_else(|| default::ID.to_string());
+        ids.push((id, e.key("id")));
+        cx.from(&format!("emitter[{}]", out.len()), &e.path);
+        out.push(Value::Table(o));
+        e.finish(cx, |_| "");
+    }
+    Ok(out)
+}
+
 fn rigid_bodies(root: &mut Obj, t: &mut Table, cx: &mut Cx) -> Result<Vec<Value>> {
     let mut obstacles = Vec::new();
     let mut domain: Option<String> = None;
@@ -1004,7 +1063,8 @@ fn materials(root: &mut Obj, ids: &[(String, String)], cfg: &Config, t: &mut Tab
     }
     m.finish(cx, |k| match k {
         "colorField" | "colorMapType" | "renderMinValue" | "renderMaxValue" => "tidal's passes have their own colouring",
-        "maxEmitterParticles" | "emitterReuseParticles" | "emitterBoxMin" | "emitterBoxMax" => "tidal has no emitters yet",
+        "maxEmitterParticles" => "tidal sizes its buffers from the emitters' rate and duration (simulation.max_particles)",
+        "emitterReuseParticles" | "emitterBoxMin" | "emitterBoxMax" => "tidal does not reuse particles that leave a box (use a [[drain]])",
         _ => "",
     });
     t.insert("material".into(), Value::Table(mat));
@@ -1020,7 +1080,7 @@ pub fn to_table(text: &str, origin: &str) -> Result<Mapped> {
     let mut root = Obj::new("", root, &cx).map_err(|_| {
         cx.err("", "a SPlisHSPlasH scene is a JSON object ({\"Configuration\": ..., \"RigidBodies\": [...], \"FluidBlocks\": [...]})")
     })?;
-    for (key, what) in [("Emitters", "emitters"), ("AnimationFields", "animation fields")] {
+    for (key, what) in [("AnimationFields", "animation fields")] {
         let list = root.list(key, &cx)?;
         if let Some(first) = list.first() {
             let n = list.len();
@@ -1036,6 +1096,7 @@ pub fn to_table(text: &str, origin: &str) -> Result<Mapped> {
     let mut fluid = Vec::new();
     fluid_blocks(&mut root, r, &mut ids, &mut fluid, &mut cx)?;
     fluid_models(&mut root, &mut ids, &mut fluid, &mut cx)?;
+    let emitter = emitters(&mut root, r, &mut ids, &mut cx)?;
     if fluid.is_empty() {
         return Err(cx.err("FluidBlocks", "no fluid: add a FluidBlocks entry (or a FluidModels entry with an OBJ box)"));
     }
@@ -1056,6 +1117,9 @@ pub fn to_table(text: &str, origin: &str) -> Result<Mapped> {
     }
     t.insert("simulation".into(), Value::Table(sim));
     t.insert("fluid".into(), Value::Array(fluid));
+    if !emitter.is_empty() {
+        t.insert("emitter".into(), Value::Array(emitter));
+    }
     if !obstacles.is_empty() {
         t.insert("obstacle".into(), Value::Array(obstacles));
     }

@@ -157,3 +157,22 @@ fn goldens_of_the_obstacle_scenes() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+/// The `fountain` built-in (an emitter and a drain: the particle count changes every frame) at
+/// 3000 particles, 128 x 72, after 6 simulated frames, in the fluid pass.
+#[test]
+fn golden_of_the_fountain() {
+    let ctx = ctx();
+    let sets: Vec<String> = ["simulation.particles=3000", "render.width=128", "render.height=72"].iter().map(|s| s.to_string()).collect();
+    let scene = Scene::load("fountain", &sets).unwrap();
+    let setup = SimSetup::from_scene(&scene, ctx.max_binding()).unwrap();
+    let mut sim = Simulation::new(&ctx, &setup).unwrap();
+    for _ in 0..6 {
+        sim.advance_frame(&ctx).unwrap();
+    }
+    assert!(sim.num_particles() != setup.params.num_particles, "the count changed");
+    let mut failures = Vec::new();
+    let img = render(&ctx, &scene, &sim, setup.spacing);
+    check("fountain_fluid", &img, &mut failures);
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}

@@ -179,6 +179,8 @@ pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32, m
     let device_clock = driver.clock();
     let mut sim_names: Vec<&str> = crate::sim::Stage::ALL.iter().map(|s| s.name()).collect();
     sim_names.extend(crate::sim::DFSPH_STAGES);
+    // Emitters and drains (a scene with them, `--scene fountain`) are step stages too.
+    sim_names.extend([crate::sim::Stage::Emitter.name(), crate::sim::Stage::Drain.name()]);
     let means = stats.means();
     let is_step = |t: &crate::progress::StageTiming| sim_names.contains(&t.name.as_str());
     let is_render = |t: &crate::progress::StageTiming| !is_step(t) && t.clock == device_clock;

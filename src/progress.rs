@@ -162,6 +162,8 @@ pub struct Health {
     pub density_err_mean: f32,
     pub surface: u32,
     pub spray: u32,
+    /// Live particles of the frame (emitters and drains change it).
+    pub particles: u32,
     /// Collapse detection (`collapse::assess`), when the run measured it.
     pub collapse: Option<CollapseStats>,
 }

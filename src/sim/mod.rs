@@ -810,7 +810,7 @@ impl StateReadback {
 impl GpuState {
     /// Health numbers of this state (see `progress::Health`).
     pub fn health(&self, params: &SimParams, dt: f32) -> crate::progress::Health {
-        let mut h = crate::progress::Health { dt, ..Default::default() };
+        let mut h = crate::progress::Health { dt, particles: self.pos.len() as u32, ..Default::default() };
         let mut sum = 0.0f64;
         let mut cnt = 0u32;
         for (i, v) in self.vel.iter().enumerate() {

@@ -357,6 +357,8 @@ pub fn health_panel(health: Option<&Health>) -> Paragraph<'static> {
             Span::raw(h.surface.to_string()),
             Span::styled("   spray ", label),
             Span::raw(h.spray.to_string()),
+            Span::styled("   particles ", label),
+            Span::raw(h.particles.to_string()),
         ]),
     ];
     let mut lines = lines;

@@ -1080,13 +1080,12 @@ pub fn to_table(text: &str, origin: &str) -> Result<Mapped> {
     let mut root = Obj::new("", root, &cx).map_err(|_| {
         cx.err("", "a SPlisHSPlasH scene is a JSON object ({\"Configuration\": ..., \"RigidBodies\": [...], \"FluidBlocks\": [...]})")
     })?;
-    for (key, what) in [("AnimationFields", "animation fields")] {
-        let list = root.list(key, &cx)?;
-        if let Some(first) = list.first() {
-            let n = list.len();
-            let entries = if n == 1 { "1 entry".to_string() } else { format!("{n} entries") };
-            return Err(cx.err(&first.path, format!("{what} are not supported yet; remove the {key} block ({entries})")));
-        }
+    let (key, what) = ("AnimationFields", "animation fields");
+    let list = root.list(key, &cx)?;
+    if let Some(first) = list.first() {
+        let n = list.len();
+        let entries = if n == 1 { "1 entry".to_string() } else { format!("{n} entries") };
+        return Err(cx.err(&first.path, format!("{what} are not supported yet; remove the {key} block ({entries})")));
     }
     let mut t = Table::new();
     t.insert("description".into(), Value::String(format!("SPlisHSPlasH scene {}", Path::new(origin).file_name().and_then(|n| n.to_str()).unwrap_or(origin))));

@@ -225,6 +225,27 @@ impl<'c> FrameDriver<'c> {
             let ran = self.run_substeps(req.frame, req.substeps, &mut timings, &mut host, &mut out)?;
             self.sim.steps += ran;
             self.keys_ready = false;
+            if self.sim.flow.is_some() {
+                // Emitters and drains at the frame's end (sim/emitter): the drain's new count is
+                // read back before the emission and the render use it.
+                let mut rec = Self::recorder(ctx, self.clock, &mut self.timer, &mut timings, "tidal.drain");
+                let drained = self.sim.encode_drain(&mut rec)?;
+                host.extend(&std::mem::take(&mut rec.host));
+                rec.submit();
+                let n = if drained { self.sim.drain_count(ctx)? } else { self.sim.num_particles() };
+                let mut rec = Self::recorder(ctx, self.clock, &mut self.timer, &mut timings, "tidal.emitter");
+                let t_end = self.sim.frame_start;
+                let report = self.sim.encode_emit(&mut rec, t_end, n)?;
+                host.extend(&std::mem::take(&mut rec.host));
+                rec.submit();
+                if report.filled {
+                    self.hashing.notes.push(format!(
+                        "frame {}: the particle buffers are full ({} particles, simulation.max_particles): emission stopped",
+                        req.frame,
+                        self.sim.capacity
+                    ));
+                }
+            }
             if self.sim.diffuse.is_some() {
                 // Spray, foam and bubbles, once per frame after its substeps (sim/diffuse).
                 let mut rec = Self::recorder(ctx, self.clock, &mut self.timer, &mut timings, "tidal.diffuse");

@@ -34,6 +34,10 @@ pub struct SimSetup {
     pub tank: Option<crate::scene::TankMotion>,
     /// Spray, foam and bubbles (`[diffuse]`), None when off.
     pub diffuse: Option<crate::sim::diffuse::DiffuseParams>,
+    /// Emitters and drains (`sim::emitter::Flow`), None without; and the particle buffers'
+    /// capacity (`Scene::max_particles`; the initial count without emitters).
+    pub flow: Option<crate::sim::emitter::Flow>,
+    pub capacity: u32,
 }
 
 /// Grid dimensions for a domain and cell edge: ceil(extent / cell), at least 1 (checked
@@ -130,9 +134,10 @@ pub fn device_capacity(max_binding: u64) -> (u64, u64) {
 /// binding (`max_binding`, bytes) or 32-bit indices.
 fn check_fits(scene: &Scene, max_binding: u64, cell_size: f32) -> Result<()> {
     let grid = scene.grid();
-    let count = scene.particle_count() as u64;
+    // With emitters the buffers hold `simulation.max_particles` (its default included).
+    let count = scene.max_particles().max(scene.particle_count() as u64);
     let (max_particles, max_cells) = device_capacity(max_binding);
-    let field = scene.resolution_key();
+    let field = if scene.emitter.is_empty() { scene.resolution_key() } else { "simulation.max_particles" };
     if count > max_particles || count > u32::MAX as u64 {
         return Err(scene.error(
             field,
@@ -201,6 +206,11 @@ fn add_obstacles(scene: &Scene, h: f32, spacing: f32, boundary: &mut Vec<[f32; 4
 }
 
 impl SimSetup {
+    /// The log line about the emitters and drains (rates, capacity); None without.
+    pub fn flow_line(&self) -> Option<String> {
+        self.flow.as_ref().map(|f| f.describe(self.params.num_particles))
+    }
+
     /// The log line about the obstacles: boundary particles (walls and per obstacle) and the
     /// fluid particles removed; None without obstacles.
     pub fn obstacle_line(&self) -> Option<String> {
@@ -246,6 +256,8 @@ impl SimSetup {
         let obstacles = if dfsph { add_obstacles(scene, h, spacing, &mut boundary, &mut sampled)? } else { Obstacles::default() };
         let obstacle_no_slip = if obstacles.solids.iter().any(|s| s.face_bit() == OBSTACLE_NO_SLIP_BIT) { OBSTACLE_NO_SLIP_BIT } else { 0 };
         let n = sampled.pos.len() as u32;
+        // Obstacles may have removed particles: the emitters' share is added to the count left.
+        let capacity = (scene.max_particles() - scene.particle_count() as u64 + u64::from(n)).max(u64::from(n)).min(u64::from(u32::MAX)) as u32;
         let params = SimParams {
             domain_min: [scene.domain.min[0], scene.domain.min[1], scene.domain.min[2], 0.0],
             domain_max: [scene.domain.max[0], scene.domain.max[1], scene.domain.max[2], 0.0],
@@ -312,6 +324,8 @@ impl SimSetup {
                 (b, _) => b,
             },
             tank: scene.domain.motion,
+            flow: crate::sim::emitter::Flow::from_scene(scene, n, capacity),
+            capacity,
         })
     }
 }

@@ -289,4 +289,8 @@ fn the_scene_hash_covers_obstacles_and_mesh_contents() {
     assert_ne!(with_mesh, hash(&mesh), "an edited mesh file changes the hash");
     let moved = mesh.replace("[0.3, 0.0, 0.3]", "[0.35, 0.0, 0.3]");
     assert_ne!(hash(&mesh), hash(&moved), "a moved obstacle changes the hash");
+    // Emitters and drains too.
+    let drained = format!("{base}[[drain]]\nmin = [0.0, 0.0, 0.0]\nmax = [0.2, 0.1, 0.2]\n");
+    assert_ne!(empty, hash(&drained), "a drain changes the hash");
+    assert_ne!(hash(&drained), hash(&drained.replace("[0.2, 0.1, 0.2]", "[0.3, 0.1, 0.2]")), "a moved drain changes the hash");
 }

@@ -143,6 +143,13 @@ pub fn scene_content(scene: &Scene, kind: Kind) -> Value {
             v["obstacle_mesh_sha256"] = json!(meshes);
         }
     }
+    // Emitters and drains (only when there are any).
+    if !scene.emitter.is_empty() {
+        v["emitter"] = json!(scene.emitter);
+    }
+    if !scene.drain.is_empty() {
+        v["drain"] = json!(scene.drain);
+    }
     tidy_floats(&mut v);
     v
 }

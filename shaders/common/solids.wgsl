@@ -12,9 +12,11 @@ struct Solid {
     grid_origin: vec4<f32>,
     grid: vec4<u32>,
     kind: u32,
-    _pad0: u32,
+    moving: u32,
     _pad1: u32,
     _pad2: u32,
+    vel: vec4<f32>,
+    omega: vec4<f32>,
 }
 
 const KIND_NONE: u32 = 0u;
@@ -196,6 +198,19 @@ fn project_solids(x0: vec3<f32>, v0: vec3<f32>, restitution: f32) -> Projected {
             );
         }
         x = vec3<f32>(x.x - d * n.x, x.y - d * n.y, x.z - d * n.z);
+        if (e.moving != 0u) {
+            // A moving solid: the inward normal part of the velocity relative to the solid's
+            // surface velocity u = v_s + w x (x - c) is reflected, so the particle leaves with it.
+            let r = vec3<f32>(x.x - e.trans.x, x.y - e.trans.y, x.z - e.trans.z);
+            let w = e.omega.xyz;
+            let u = vec3<f32>(e.vel.x + (w.y * r.z - w.z * r.y), e.vel.y + (w.z * r.x - w.x * r.z), e.vel.z + (w.x * r.y - w.y * r.x));
+            let vn = (v.x - u.x) * n.x + (v.y - u.y) * n.y + (v.z - u.z) * n.z;
+            if (vn < 0.0) {
+                let k = (1.0 + restitution) * vn;
+                v = vec3<f32>(v.x - k * n.x, v.y - k * n.y, v.z - k * n.z);
+            }
+            continue;
+        }
         let vn = v.x * n.x + v.y * n.y + v.z * n.z;
         if (vn < 0.0) {
             let k = (1.0 + restitution) * vn;

@@ -227,6 +227,20 @@ pub fn project_solids(solids: &Solids, restitution: f32, x: &mut [f32; 3], v: &m
         for a in 0..3 {
             x[a] -= d * n[a];
         }
+        if e.moving != 0 {
+            // A moving solid: reflect the inward normal velocity relative to its surface's.
+            let r = [x[0] - e.trans[0], x[1] - e.trans[1], x[2] - e.trans[2]];
+            let w = e.omega;
+            let u = [e.vel[0] + (w[1] * r[2] - w[2] * r[1]), e.vel[1] + (w[2] * r[0] - w[0] * r[2]), e.vel[2] + (w[0] * r[1] - w[1] * r[0])];
+            let vn = (v[0] - u[0]) * n[0] + (v[1] - u[1]) * n[1] + (v[2] - u[2]) * n[2];
+            if vn < 0.0 {
+                let k = (1.0 + restitution) * vn;
+                for a in 0..3 {
+                    v[a] -= k * n[a];
+                }
+            }
+            continue;
+        }
         let vn = v[0] * n[0] + v[1] * n[1] + v[2] * n[2];
         if vn < 0.0 {
             let k = (1.0 + restitution) * vn;

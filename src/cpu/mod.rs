@@ -13,8 +13,10 @@ pub mod energy;
 pub mod forces;
 pub mod integrate;
 pub mod kernel;
+pub mod motion;
 pub mod normals;
 pub mod ranges;
+pub mod rigid;
 pub mod sort;
 pub mod timestep;
 
@@ -131,6 +133,8 @@ pub struct CpuSim {
     pub diffuse: Option<diffuse::Twin>,
     /// The obstacles integrate projects particles out of (`sim::obstacle::Solids`; empty: none).
     pub solids: crate::sim::obstacle::Solids,
+    /// The moving obstacles (`motion`, `rigid`), None when none moves.
+    pub bodies: Option<motion::Bodies>,
 }
 
 /// DFSPH iterations and errors summed over the substeps since the last `CpuSim::take_stats`.
@@ -181,12 +185,24 @@ impl CpuSim {
             stats: SolverTotals::default(),
             diffuse: None,
             solids: Default::default(),
+            bodies: None,
         }
     }
 
     /// Sets DFSPH's boundary particles (position, face bits in w; `SimSetup::boundary`).
     pub fn with_boundary(mut self, bpos: &[[f32; 4]]) -> Self {
         self.boundary = dfsph::Boundary::new(&self.params, bpos);
+        self
+    }
+
+    /// Sets the moving obstacles and their solids (`SimSetup::bodies`, `obstacles.packed`): the
+    /// boundary is then the bodies' placed one, binned again every substep.
+    pub fn with_bodies(mut self, bodies: Option<motion::Bodies>, solids: crate::sim::obstacle::Solids) -> Self {
+        if let Some(b) = &bodies {
+            self.boundary = dfsph::Boundary::moving(&self.params, &b.world, &b.wvel);
+        }
+        self.bodies = bodies;
+        self.solids = solids;
         self
     }
 
@@ -318,6 +334,10 @@ impl CpuSim {
             t(name, (now - clock).as_secs_f64() * 1e3);
             clock = now;
         };
+        if let Some(b) = &mut self.bodies {
+            self.boundary = b.motion(p, &self.step, &mut self.solids);
+            lap("motion");
+        }
         let keys = cells::cells(p, &self.pos);
         lap("cells");
         let s = sort::sort(p, &keys, &self.pos, &self.vel, &self.id);
@@ -342,6 +362,10 @@ impl CpuSim {
         lap("nonpressure");
         let (vel, kappa, pre) = dfsph::pressure::pressure_solve(p, dt, &s.pos_s, &r, bnd, &fa, &kappa, vel);
         lap("pressure");
+        if let Some(b) = self.bodies.as_mut().filter(|b| b.cfg.dynamic != 0) {
+            rigid::rigid(p, b, &s.pos_s, &r, &kappa, &kappa_v, &mut self.solids);
+            lap("rigid");
+        }
         let zero = vec![[0.0f32; 4]; vel.len()];
         let (next, f4) = integrate::integrate_solids(p, &self.solids, &s.pos_s, &vel, &zero, &s.id_s);
         lap("integrate");

@@ -316,12 +316,78 @@ gpu_struct! {
         pub grid: [u32; 4],
         /// `sim::obstacle::KIND_*`.
         pub kind: u32,
-        pub _pad0: u32,
+        /// 1 for a moving obstacle (`sim::motion`): a particle pushed out of it takes its velocity.
+        pub moving: u32,
         pub _pad1: u32,
         pub _pad2: u32,
+        /// A moving obstacle's velocity at `trans` (m/s) and angular velocity (rad/s, world), w unused.
+        pub vel: [f32; 4],
+        pub omega: [f32; 4],
     }
 }
-const _: () = assert!(std::mem::size_of::<SolidGpu>() == 128);
+const _: () = assert!(std::mem::size_of::<SolidGpu>() == 160);
+
+gpu_struct! {
+    /// One moving obstacle (`sim::motion`, shaders/common/bodies.wgsl): its pose at the substep's
+    /// start and velocities over it, its kinematic motion or its rigid-body constants.
+    pub struct BodyGpu: "Body" in "common/bodies" {
+        /// Position of the local origin, m (the centre of mass of a dynamic body); w unused.
+        pub x: [f32; 4],
+        /// Orientation, unit quaternion (x, y, z, w).
+        pub q: [f32; 4],
+        /// Linear velocity (m/s) and angular velocity (rad/s, world), w unused.
+        pub v: [f32; 4],
+        pub w: [f32; 4],
+        /// Rest pose: translation (m) and orientation (the sine motion oscillates about it).
+        pub x0: [f32; 4],
+        pub q0: [f32; 4],
+        /// Sine motion: amplitude times the unit axis (m), w the angular frequency (rad/s).
+        pub sine: [f32; 4],
+        /// x: the frame's start time (s); y: the sine's phase at the frame's start (rad); zw unused.
+        pub clock: [f32; 4],
+        /// Dynamic: 1 / mass (1/kg), and the inverse principal moments of inertia in the local frame (1/(kg m^2)).
+        pub inv_mass: [f32; 4],
+        /// Dynamic: box half extents (m) or sphere/cylinder (radius, half height, radius); w unused.
+        pub half: [f32; 4],
+        /// `MODE_*` (sim::motion), first keyframe, keyframe count, solid index.
+        pub info: [u32; 4],
+        /// The body's boundary particles `[start, end)` in the unsorted boundary list; the shape kind; unused.
+        pub range: [u32; 4],
+    }
+}
+const _: () = assert!(std::mem::size_of::<BodyGpu>() == 192);
+
+gpu_struct! {
+    /// One keyframe of a moving obstacle, and the segment to the next (`sim::motion`).
+    pub struct BodyKeyGpu: "BodyKey" in "common/bodies" {
+        /// x: time (s); y: 1 / (next key's time - time) (1/s, 0 on the last key); zw unused.
+        pub t: [f32; 4],
+        /// Translation, m.
+        pub x: [f32; 4],
+        /// Orientation, unit quaternion.
+        pub q: [f32; 4],
+        /// The rotation to the next key as a world axis times its angle (rad): q_next = rot(seg) q.
+        pub seg: [f32; 4],
+    }
+}
+const _: () = assert!(std::mem::size_of::<BodyKeyGpu>() == 64);
+
+gpu_struct! {
+    /// The moving bodies' settings (`sim::motion`): counts and the rigid-body contact constants.
+    pub struct BodyCfg: "BodyCfg" in "common/bodies" {
+        /// Bodies, boundary particles, and whether any body is dynamic.
+        pub num_bodies: u32,
+        pub num_boundary: u32,
+        pub dynamic: u32,
+        pub _pad0: u32,
+        /// Contact with the domain walls: restitution and Coulomb friction coefficient; unused.
+        pub restitution: f32,
+        pub friction: f32,
+        pub _pad1: f32,
+        pub _pad2: f32,
+    }
+}
+const _: () = assert!(std::mem::size_of::<BodyCfg>() == 32);
 
 /// Layout facts of one shared struct, for the layout test.
 #[derive(Clone, Debug)]
@@ -351,5 +417,8 @@ pub fn all_structs() -> Vec<StructLayout> {
         layout_of::<FluidUniform>("FluidUniform"),
         layout_of::<DfsphStats>("DfsphStats"),
         layout_of::<SolidGpu>("SolidGpu"),
+        layout_of::<BodyGpu>("BodyGpu"),
+        layout_of::<BodyKeyGpu>("BodyKeyGpu"),
+        layout_of::<BodyCfg>("BodyCfg"),
     ]
 }

@@ -89,9 +89,119 @@ pub struct Obstacle {
     /// Per-axis scale of the local shape (before rotation), dimensionless.
     #[serde(default = "unit_scale")]
     pub scale: [f32; 3],
-    /// Whether the obstacle's boundary particles enter the DFSPH viscosity term (at velocity 0).
+    /// Whether the obstacle's boundary particles enter the DFSPH viscosity term (at their velocity).
     #[serde(default)]
     pub slip: Slip,
+    /// Kinematic motion: a sine oscillation of the translation (`[obstacle.motion]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motion: Option<ObstacleMotion>,
+    /// Kinematic motion: keyframed translation and rotation (`[[obstacle.keyframe]]`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub keyframe: Vec<ObstacleKey>,
+    /// A rigid body moved by the fluid's forces and gravity (two-way coupling, sim::rigid).
+    #[serde(default)]
+    pub dynamic: bool,
+    /// A dynamic body's density, kg/m^3 (its mass is density times the shape's volume).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub density: Option<f32>,
+}
+
+/// `[obstacle.motion]`: the translation oscillates as `amplitude sin(2 pi t / period + phase)`
+/// along `axis` about `translation` (a piston wave maker).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleMotion {
+    /// Direction of the motion (normalised).
+    pub axis: [f32; 3],
+    /// Peak displacement, m.
+    pub amplitude: f32,
+    /// Period, s.
+    pub period: f32,
+    /// Phase at t = 0, degrees (0: at `translation`, moving at its peak speed along `axis`).
+    #[serde(default)]
+    pub phase_deg: f32,
+}
+
+impl ObstacleMotion {
+    /// The unit axis (f64).
+    pub fn unit_axis(&self) -> [f64; 3] {
+        let a = self.axis.map(f64::from);
+        let n = super::check::norm(a);
+        a.map(|c| c / n)
+    }
+
+    /// Angular frequency, rad/s.
+    pub fn omega(&self) -> f64 {
+        std::f64::consts::TAU / f64::from(self.period)
+    }
+
+    /// The phase at time `t` (s), in [0, 2 pi).
+    pub fn phase(&self, t: f64) -> f64 {
+        (f64::from(self.phase_deg).to_radians() + self.omega() * t).rem_euclid(std::f64::consts::TAU)
+    }
+}
+
+/// `[[obstacle.keyframe]]`: the pose at `time`; between keys the translation is interpolated
+/// linearly and the rotation by slerp; held before the first and after the last.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleKey {
+    /// Simulated time, s.
+    pub time: f32,
+    /// Where the local origin is, m (default: the obstacle's `translation`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub translation: Option<[f32; 3]>,
+    /// Euler angles, degrees, about x, then y, then z (default: the obstacle's rotation).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotation: Option<[f32; 3]>,
+    /// Axis-angle rotation instead of `rotation`: axis and degrees.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axis: Option<[f32; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angle: Option<f32>,
+}
+
+/// Most moving or dynamic obstacles a scene may have, and the highest obstacle index one may
+/// have (the renderer reads their poses from a uniform array of this length).
+pub const MAX_MOVING: usize = 64;
+
+/// Largest density of a dynamic obstacle, kg/m^3.
+pub const MAX_BODY_DENSITY: f32 = 1e5;
+
+fn rotation_of(rotation: Option<[f32; 3]>, axis: Option<[f32; 3]>, angle: Option<f32>) -> glam::Mat3 {
+    if let (Some(axis), Some(angle)) = (axis, angle) {
+        let a = glam::Vec3::from(axis);
+        if a.length() > 0.0 {
+            return glam::Mat3::from_axis_angle(a.normalize(), angle.to_radians());
+        }
+    }
+    let r = rotation.unwrap_or([0.0; 3]);
+    glam::Mat3::from_rotation_z(r[2].to_radians()) * glam::Mat3::from_rotation_y(r[1].to_radians()) * glam::Mat3::from_rotation_x(r[0].to_radians())
+}
+
+/// Checks a rotation given as Euler angles or axis-angle (`prefix` names the table).
+fn check_rotation(c: &Section, rotation: Option<[f32; 3]>, axis: Option<[f32; 3]>, angle: Option<f32>) -> Checked {
+    if let Some(r) = rotation {
+        c.vec3("rotation", r)?;
+        if axis.is_some() || angle.is_some() {
+            let other = if axis.is_some() { "axis" } else { "angle" };
+            return Err(c.err("rotation", format!("give either `rotation` (Euler angles) or `axis` and `angle`, not both (`{other}` is given too)")));
+        }
+    }
+    match (axis, angle) {
+        (Some(a), Some(g)) => {
+            c.vec3("axis", a)?;
+            c.finite("angle", g)?;
+            let len = super::check::norm(a.map(f64::from));
+            if len.is_nan() || len < 1e-6 || !len.is_finite() {
+                return Err(c.err("axis", format!("{} has length {}; allowed: at least 1e-6 (it is normalised)", fmt3(a), fmt_f32(len as f32))));
+            }
+            Ok(())
+        }
+        (Some(_), None) => Err(c.err("angle", "`axis` is given without `angle` (degrees)")),
+        (None, Some(_)) => Err(c.err("axis", "`angle` is given without `axis`")),
+        (None, None) => Ok(()),
+    }
 }
 
 fn unit_scale() -> [f32; 3] {
@@ -105,14 +215,85 @@ impl Obstacle {
     /// The rotation from the shape's local frame to the world: Euler x, then y, then z
     /// (`R = Rz Ry Rx`), or the axis-angle; identity if neither is given.
     pub fn rotation_matrix(&self) -> glam::Mat3 {
-        if let (Some(axis), Some(angle)) = (self.axis, self.angle) {
-            let a = glam::Vec3::from(axis);
-            if a.length() > 0.0 {
-                return glam::Mat3::from_axis_angle(a.normalize(), angle.to_radians());
+        rotation_of(self.rotation, self.axis, self.angle)
+    }
+
+    /// Whether it moves (kinematic motion or a dynamic body).
+    pub fn moves(&self) -> bool {
+        self.motion.is_some() || !self.keyframe.is_empty() || self.dynamic
+    }
+
+    /// Keyframe `k`'s translation (m) and rotation, the obstacle's own where the key omits them.
+    pub fn key_pose(&self, k: &ObstacleKey) -> (glam::Vec3, glam::Mat3) {
+        let t = glam::Vec3::from(k.translation.unwrap_or(self.translation));
+        let r = if k.rotation.is_some() || k.axis.is_some() { rotation_of(k.rotation, k.axis, k.angle) } else { self.rotation_matrix() };
+        (t, r)
+    }
+
+    /// Checks the motion keys of obstacle `i` (`prefix` = `obstacle[i]`).
+    fn validate_motion(&self, i: usize, prefix: &str) -> Checked {
+        let c = Section { prefix };
+        if !self.moves() {
+            if self.density.is_some() {
+                return Err(c.err("density", "is only used by a dynamic obstacle (`dynamic = true`)"));
             }
+            return Ok(());
         }
-        let r = self.rotation.unwrap_or([0.0; 3]);
-        glam::Mat3::from_rotation_z(r[2].to_radians()) * glam::Mat3::from_rotation_y(r[1].to_radians()) * glam::Mat3::from_rotation_x(r[0].to_radians())
+        let what = if self.dynamic { "a dynamic obstacle" } else { "a moving obstacle" };
+        if self.shape == ObstacleShape::Mesh {
+            return Err(c.err("shape", format!("\"mesh\" cannot be {what} (its distance grid is static); use box, sphere or cylinder")));
+        }
+        if i >= MAX_MOVING {
+            return Err(c.err("shape", format!("{what} must be among the first {MAX_MOVING} obstacles (this is obstacle {i})")));
+        }
+        if self.motion.is_some() && !self.keyframe.is_empty() {
+            return Err(c.err("motion", "give either `[obstacle.motion]` or `[[obstacle.keyframe]]`, not both"));
+        }
+        if self.dynamic {
+            if self.motion.is_some() || !self.keyframe.is_empty() {
+                let k = if self.motion.is_some() { "motion" } else { "keyframe" };
+                return Err(c.err(k, "a dynamic obstacle is moved by the fluid; it takes no kinematic motion (`motion` or `keyframe`)"));
+            }
+            let Some(d) = self.density else { return Err(c.err("density", "a dynamic obstacle requires `density` (kg/m^3)")) };
+            c.positive("density", d)?;
+            if d > MAX_BODY_DENSITY {
+                return Err(c.err("density", format!("{} is out of range; allowed: 0 < density <= {MAX_BODY_DENSITY} kg/m^3", fmt_f32(d))));
+            }
+        } else if self.density.is_some() {
+            return Err(c.err("density", "is only used by a dynamic obstacle (`dynamic = true`)"));
+        }
+        if let Some(m) = &self.motion {
+            let mp = format!("{prefix}.motion");
+            let c = Section { prefix: &mp };
+            c.vec3("axis", m.axis)?;
+            let n = super::check::norm(m.axis.map(f64::from));
+            if !(n >= 1e-6) {
+                return Err(c.err("axis", format!("{} has length {}; give a direction such as [1, 0, 0]", fmt3(m.axis), super::check::fmt_approx(n))));
+            }
+            c.positive("amplitude", m.amplitude)?;
+            if m.amplitude > MAX_LENGTH {
+                return Err(c.err("amplitude", format!("{} is out of range; allowed: 0 < amplitude <= {MAX_LENGTH} m", fmt_f32(m.amplitude))));
+            }
+            c.positive("period", m.period)?;
+            c.range("phase_deg", m.phase_deg, -360.0, 360.0, false)?;
+        }
+        let mut last: Option<f32> = None;
+        for (k, key) in self.keyframe.iter().enumerate() {
+            let kp = format!("{prefix}.keyframe[{k}]");
+            let c = Section { prefix: &kp };
+            c.finite("time", key.time)?;
+            if let Some(t) = last {
+                if !(key.time > t) {
+                    return Err(c.err("time", format!("{} is not after the previous key's {}; keyframe times must be strictly increasing", fmt_f32(key.time), fmt_f32(t))));
+                }
+            }
+            last = Some(key.time);
+            if let Some(t) = key.translation {
+                c.vec3("translation", t)?;
+            }
+            check_rotation(&c, key.rotation, key.axis, key.angle)?;
+        }
+        Ok(())
     }
 
     /// The path of `mesh` for a scene from `origin` (a file path, or `builtin:<name>`): relative
@@ -186,26 +367,8 @@ impl Obstacle {
             }
             _ => {}
         }
-        if let Some(r) = self.rotation {
-            c.vec3("rotation", r)?;
-            if self.axis.is_some() || self.angle.is_some() {
-                let other = if self.axis.is_some() { "axis" } else { "angle" };
-                return Err(c.err("rotation", format!("give either `rotation` (Euler angles) or `axis` and `angle`, not both (`{other}` is given too)")));
-            }
-        }
-        match (self.axis, self.angle) {
-            (Some(a), Some(g)) => {
-                c.vec3("axis", a)?;
-                c.finite("angle", g)?;
-                let len = super::check::norm(a.map(f64::from));
-                if len.is_nan() || len < 1e-6 || !len.is_finite() {
-                    return Err(c.err("axis", format!("{} has length {}; allowed: at least 1e-6 (it is normalised)", fmt3(a), fmt_f32(len as f32))));
-                }
-            }
-            (Some(_), None) => return Err(c.err("angle", "`axis` is given without `angle` (degrees)")),
-            (None, Some(_)) => return Err(c.err("axis", "`angle` is given without `axis`")),
-            (None, None) => {}
-        }
+        check_rotation(&c, self.rotation, self.axis, self.angle)?;
+        self.validate_motion(i, &prefix)?;
         if scene.simulation.solver == Solver::Wcsph {
             return Err(invalid(
                 "simulation.solver",

@@ -147,22 +147,7 @@ impl Buffers {
         let nb = if dfsph { params.num_boundary as u64 } else { 0 };
         let table_buf = storage_buffer(ctx, "tidal.wall_table", (WALL_TABLE_LEN * 16) as u64);
         ctx.queue.write_buffer(&table_buf, 0, bytemuck::cast_slice(table));
-        let mut scan_levels = Vec::new();
-        let mut len = cells as u32;
-        loop {
-            let blocks = len.div_ceil(scan_wg).max(1);
-            let level = ScanLevel { n: len, _pad0: 0, _pad1: 0, _pad2: 0 };
-            scan_levels.push(ScanBuffers {
-                n: len,
-                level: uniform_buffer(ctx, "tidal.scan.level", bytemuck::bytes_of(&level)),
-                sums: storage_buffer(ctx, "tidal.scan.sums", blocks as u64 * 4),
-                scanned: storage_buffer(ctx, "tidal.scan.scanned", blocks as u64 * 4),
-            });
-            if blocks == 1 {
-                break;
-            }
-            len = blocks;
-        }
+        let scan_levels = scan_buffers(ctx, cells as u32, scan_wg);
         Buffers {
             params: uniform_buffer(ctx, "tidal.params", bytemuck::bytes_of(params)),
             wall_table: table_buf,
@@ -245,6 +230,27 @@ impl Buffers {
 /// whose largest magnitude bounds the next substep; `kappa` and `kappa_v` are DFSPH's warm starts;
 /// `dstate`, `dpos` and `dvel` the diffuse particles (16 bytes each when off).
 pub const CHECKPOINT: &[&str] = &["pos", "vel", "ids", "dens", "normal", "flags", "step_state", "accel", "kappa", "kappa_v", "dstate", "dpos", "dvel"];
+
+/// The levels of a prefix sum over `cells` counters in blocks of `scan_wg`.
+pub fn scan_buffers(ctx: &GpuContext, cells: u32, scan_wg: u32) -> Vec<ScanBuffers> {
+    let mut scan_levels = Vec::new();
+    let mut len = cells;
+    loop {
+        let blocks = len.div_ceil(scan_wg).max(1);
+        let level = ScanLevel { n: len, _pad0: 0, _pad1: 0, _pad2: 0 };
+        scan_levels.push(ScanBuffers {
+            n: len,
+            level: uniform_buffer(ctx, "tidal.scan.level", bytemuck::bytes_of(&level)),
+            sums: storage_buffer(ctx, "tidal.scan.sums", blocks as u64 * 4),
+            scanned: storage_buffer(ctx, "tidal.scan.scanned", blocks as u64 * 4),
+        });
+        if blocks == 1 {
+            break;
+        }
+        len = blocks;
+    }
+    scan_levels
+}
 
 /// A storage buffer that also holds indirect dispatch arguments.
 fn indirect_buffer(ctx: &GpuContext, label: &str, size: u64) -> wgpu::Buffer {

@@ -16,11 +16,13 @@ pub mod forces;
 pub mod hybrid;
 pub mod integrate;
 pub mod memory;
+pub mod motion;
 pub mod nonpressure;
 pub mod normals;
 pub mod obstacle;
 pub mod pressure;
 pub mod ranges;
+pub mod rigid;
 pub mod setup;
 pub mod solve;
 pub mod sort;
@@ -60,6 +62,10 @@ pub enum Stage {
     DiffuseSpawn,
     DiffuseAdvect,
     DiffuseCompact,
+    // Moving obstacles (sim/motion), after the controller, and dynamic bodies (sim/rigid),
+    // after the pressure solve; only in scenes that have them.
+    Motion,
+    Rigid,
 }
 
 impl Stage {
@@ -106,6 +112,8 @@ impl Stage {
             Stage::DiffuseSpawn => "diffuse_spawn",
             Stage::DiffuseAdvect => "diffuse_advect",
             Stage::DiffuseCompact => "diffuse_compact",
+            Stage::Motion => "motion",
+            Stage::Rigid => "rigid",
         }
     }
 }
@@ -130,6 +138,10 @@ fn upload_twin(ctx: &GpuContext, b: &Buffers, twin: &CpuSim) {
     ctx.queue.write_buffer(&b.normal, 0, bytemuck::cast_slice(&twin.normal));
     ctx.queue.write_buffer(&b.flags, 0, bytemuck::bytes_of(&twin.flags));
     ctx.queue.write_buffer(&b.step_state, 0, bytemuck::bytes_of(&twin.step));
+    if twin.bodies.is_some() {
+        // The moving solids' poses, for the renderer.
+        ctx.queue.write_buffer(&b.solids, 0, bytemuck::cast_slice(&twin.solids.gpu_list()));
+    }
 }
 
 /// Particle data read back from the GPU, in the buffers' current order.
@@ -192,6 +204,11 @@ pub struct Simulation {
     /// their kernels (the CPU backend's twin keeps its own state).
     pub diffuse: Option<diffuse::DiffuseParams>,
     diffuse_gpu: Option<Box<diffuse::DiffuseStages>>,
+    /// Moving obstacles (sim/motion) on the GPU backend: the stage, and the host copy of the
+    /// bodies whose clocks it writes per frame (the CPU backend's twin keeps its own).
+    motion: Option<(Box<motion::Motion>, crate::cpu::motion::Bodies)>,
+    /// Whether any obstacle moves (`SimSetup::bodies`).
+    pub moving: bool,
 }
 
 impl Simulation {
@@ -224,8 +241,8 @@ impl Simulation {
             Backend::Auto => ctx.info.device_type == wgpu::DeviceType::Cpu,
         };
         let engine = if cpu {
-            let mut twin = CpuSim::new(setup.params, setup.pos.clone(), setup.vel.clone()).with_boundary(&setup.boundary);
-            twin.solids = setup.obstacles.packed.clone();
+            let twin = CpuSim::new(setup.params, setup.pos.clone(), setup.vel.clone()).with_boundary(&setup.boundary);
+            let mut twin = twin.with_bodies(setup.bodies.clone(), setup.obstacles.packed.clone());
             twin.table = setup.table;
             twin.step_cfg = step_cfg;
             twin.diffuse = setup.diffuse.map(crate::cpu::diffuse::Twin::new);
@@ -248,6 +265,10 @@ impl Simulation {
                 dfsph,
             }))
         };
+        let motion = match (&engine, &setup.bodies) {
+            (Engine::Gpu(_), Some(bo)) => Some((Box::new(motion::Motion::new(ctx, &buffers, &setup.params, bo)?), bo.clone())),
+            _ => None,
+        };
         let diffuse_gpu = match (&engine, setup.diffuse) {
             (Engine::Gpu(_), Some(d)) => Some(Box::new(diffuse::DiffuseStages::new(ctx, &buffers, d, n as u32)?)),
             _ => None,
@@ -264,6 +285,8 @@ impl Simulation {
             engine,
             diffuse: setup.diffuse,
             diffuse_gpu,
+            motion,
+            moving: setup.bodies.is_some(),
         };
         let mut rec = Recorder::untimed(ctx, "tidal.analyse");
         sim.encode_analyse(&mut rec)?;
@@ -343,6 +366,9 @@ impl Simulation {
         if stage == Stage::Sort {
             k.sort.encode_clears(rec.encoder(), &self.buffers);
         }
+        if matches!(stage, Stage::Motion | Stage::Rigid) {
+            return Err(TidalError::Other(format!("internal: {} runs in controlled substeps only (encode_substeps)", stage.name())));
+        }
         let iters = self.params.max_iterations;
         let b = &self.buffers;
         let d = k.dfsph.as_deref();
@@ -366,6 +392,7 @@ impl Simulation {
             Stage::Integrate => k.integrate.dispatch(pass, n),
             Stage::Factor | Stage::Divergence | Stage::Nonpressure | Stage::Pressure => {}
             Stage::DiffusePotential | Stage::DiffuseSpawn | Stage::DiffuseAdvect | Stage::DiffuseCompact => {}
+            Stage::Motion | Stage::Rigid => {}
             },
         })
     }
@@ -435,6 +462,7 @@ impl Simulation {
             Stage::Integrate => k.integrate.dispatch_indirect(pass, args, p),
             Stage::Factor | Stage::Divergence | Stage::Nonpressure | Stage::Pressure => {}
             Stage::DiffusePotential | Stage::DiffuseSpawn | Stage::DiffuseAdvect | Stage::DiffuseCompact => {}
+            Stage::Motion | Stage::Rigid => {}
             },
         })
     }
@@ -453,6 +481,15 @@ impl Simulation {
                     bytemuck::bytes_of(&self.params.tank_phase),
                 ),
             }
+        }
+        match (&mut self.motion, &mut self.engine) {
+            (Some((m, host)), _) => m.write_clock(rec.ctx(), host, self.frame_start),
+            (None, Engine::Cpu(twin)) => {
+                if let Some(b) = &mut twin.bodies {
+                    b.set_clock(self.frame_start);
+                }
+            }
+            _ => {}
         }
         self.frame_start += f64::from(self.step_cfg.frame_len);
         match &mut self.engine {
@@ -490,10 +527,18 @@ impl Simulation {
         let Engine::Gpu(k) = &self.engine else { unreachable!() };
         for i in 0..substeps {
             self.encode_stage_indirect(rec, k, Stage::Timestep)?;
+            if let Some((m, _)) = &self.motion {
+                m.encode(rec)?;
+            }
             if !(i == 0 && keys_uploaded) {
                 self.encode_stage_indirect(rec, k, Stage::Cells)?;
             }
             for stage in &Stage::of_solver(self.params.solver)[2..] {
+                if let (Stage::Integrate, Some((m, bo))) = (stage, &self.motion) {
+                    if let Some(r) = &m.rigid {
+                        r.encode(rec, bo.cfg.num_bodies)?;
+                    }
+                }
                 self.encode_stage_indirect(rec, k, *stage)?;
             }
         }
@@ -703,7 +748,10 @@ impl DfsphStages {
         if setup.boundary.len() != p.num_boundary as usize {
             return Err(TidalError::Other(format!("internal: {} boundary particles, params say {}", setup.boundary.len(), p.num_boundary)));
         }
-        let bnd = crate::cpu::dfsph::Boundary::new(p, &setup.boundary);
+        let bnd = match &setup.bodies {
+            Some(bo) => crate::cpu::dfsph::Boundary::moving(p, &bo.world, &bo.wvel),
+            None => crate::cpu::dfsph::Boundary::new(p, &setup.boundary),
+        };
         ctx.queue.write_buffer(&b.bnd_pos, 0, bytemuck::cast_slice(&bnd.pos));
         ctx.queue.write_buffer(&b.bnd_vel, 0, bytemuck::cast_slice(&bnd.vel));
         if !bnd.ranges.is_empty() {

@@ -630,9 +630,11 @@ impl Obstacles {
                 grid_origin: [0.0; 4],
                 grid: [0; 4],
                 kind: KIND_NONE,
-                _pad0: 0,
+                moving: 0,
                 _pad1: 0,
                 _pad2: 0,
+                vel: [0.0; 4],
+                omega: [0.0; 4],
             };
             match (&so.kind, g) {
                 (SolidKind::Box { half }, _) => {

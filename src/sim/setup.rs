@@ -34,6 +34,8 @@ pub struct SimSetup {
     pub tank: Option<crate::scene::TankMotion>,
     /// Spray, foam and bubbles (`[diffuse]`), None when off.
     pub diffuse: Option<crate::sim::diffuse::DiffuseParams>,
+    /// The moving obstacles (`sim::motion`), None when none moves.
+    pub bodies: Option<crate::cpu::motion::Bodies>,
 }
 
 /// Grid dimensions for a domain and cell edge: ceil(extent / cell), at least 1 (checked
@@ -243,7 +245,11 @@ impl SimSetup {
             (Solver::Wcsph, _) => crate::gpu::types::ST_PAPER,
         };
         let mut sampled = scene.sample();
-        let obstacles = if dfsph { add_obstacles(scene, h, spacing, &mut boundary, &mut sampled)? } else { Obstacles::default() };
+        let mut obstacles = if dfsph { add_obstacles(scene, h, spacing, &mut boundary, &mut sampled)? } else { Obstacles::default() };
+        let bodies = if dfsph { crate::sim::motion::build(scene, &obstacles, &boundary) } else { None };
+        for b in bodies.iter().flat_map(|b| &b.list) {
+            obstacles.packed.list[b.info[3] as usize].moving = 1;
+        }
         let obstacle_no_slip = if obstacles.solids.iter().any(|s| s.face_bit() == OBSTACLE_NO_SLIP_BIT) { OBSTACLE_NO_SLIP_BIT } else { 0 };
         let n = sampled.pos.len() as u32;
         let params = SimParams {
@@ -312,6 +318,7 @@ impl SimSetup {
                 (b, _) => b,
             },
             tank: scene.domain.motion,
+            bodies,
         })
     }
 }

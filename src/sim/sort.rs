@@ -2,8 +2,9 @@
 //! particle's rank in its cell by index) and the gather of particle data into sorted order.
 //! CPU twin: `crate::cpu::sort`.
 
-use super::buffers::Buffers;
+use super::buffers::{Buffers, ScanBuffers};
 use crate::error::Result;
+use crate::gpu::kernel::Resources;
 use crate::gpu::{GpuContext, Kernel, Module, Named};
 
 pub struct Sort {
@@ -18,15 +19,20 @@ pub struct Sort {
 
 impl Sort {
     pub fn new(ctx: &GpuContext, b: &Buffers) -> Result<Sort> {
+        Sort::with(ctx, b, &b.count, &b.offset, &b.scan_levels)
+    }
+
+    /// The sort with its per-particle kernels bound from `res` and its prefix sum over `count`
+    /// into `offset` through `levels` (the moving boundary's own sort, `sim::motion`).
+    pub fn with(ctx: &GpuContext, res: &dyn Resources, count: &wgpu::Buffer, offset: &wgpu::Buffer, levels: &[ScanBuffers]) -> Result<Sort> {
         let m = Module::load(ctx, "sim/sort")?;
         let scan = Module::load(ctx, "sim/scan")?;
         let mut scan_blocks = Vec::new();
         let mut scan_add = Vec::new();
-        let levels = &b.scan_levels;
         for (i, lvl) in levels.iter().enumerate() {
             // Level 0 scans the cell counts into the offsets; level i > 0 scans the block totals
             // of level i - 1 into that level's `scanned`.
-            let (input, output) = if i == 0 { (&b.count, &b.offset) } else { (&levels[i - 1].sums, &levels[i - 1].scanned) };
+            let (input, output) = if i == 0 { (count, offset) } else { (&levels[i - 1].sums, &levels[i - 1].scanned) };
             let res = Named(vec![
                 ("level", lvl.level.as_entire_binding()),
                 ("input", input.as_entire_binding()),
@@ -36,7 +42,7 @@ impl Sort {
             scan_blocks.push(Kernel::new(ctx, &scan, "scan_blocks", &res)?);
             if i > 0 {
                 // Adds level i's scanned block offsets (level i-1's `scanned`) into level i-1's output.
-                let target = if i == 1 { &b.offset } else { &levels[i - 2].scanned };
+                let target = if i == 1 { offset } else { &levels[i - 2].scanned };
                 let res = Named(vec![
                     ("level", levels[i - 1].level.as_entire_binding()),
                     ("block_offsets", levels[i - 1].scanned.as_entire_binding()),
@@ -46,10 +52,10 @@ impl Sort {
             }
         }
         Ok(Sort {
-            histogram: Kernel::new(ctx, &m, "histogram", b)?,
-            scatter: Kernel::new(ctx, &m, "scatter", b)?,
-            rank: Kernel::new(ctx, &m, "rank", b)?,
-            reorder: Kernel::new(ctx, &m, "reorder", b)?,
+            histogram: Kernel::new(ctx, &m, "histogram", res)?,
+            scatter: Kernel::new(ctx, &m, "scatter", res)?,
+            rank: Kernel::new(ctx, &m, "rank", res)?,
+            reorder: Kernel::new(ctx, &m, "reorder", res)?,
             scan_blocks,
             scan_add,
             scan_n: levels.iter().map(|l| l.n).collect(),

@@ -52,6 +52,15 @@ impl Boundary {
         Boundary { pos: s.pos_s, vel: s.vel_s, ranges: r }
     }
 
+    /// `new` with the particles' velocities `bvel` (m/s; a moving boundary, `cpu::motion`).
+    pub fn moving(p: &SimParams, bpos: &[[f32; 4]], bvel: &[[f32; 4]]) -> Boundary {
+        let keys = cells::cells(p, bpos);
+        let ids: Vec<u32> = (0..bpos.len() as u32).collect();
+        let s = sort::sort(p, &keys, bpos, bvel, &ids);
+        let r = ranges::ranges(p, &s.count, &s.offset);
+        Boundary { pos: s.pos_s, vel: s.vel_s, ranges: r }
+    }
+
     /// Calls `f(b, r_ib, r^2)` for every boundary particle within h of `xi`, in the fluid's order.
     #[inline]
     pub fn for_each(&self, p: &SimParams, xi: [f32; 3], f: impl FnMut(usize, [f32; 3], f32)) {

@@ -1,0 +1,162 @@
+//! CPU twin of stage `rigid` (shaders/sim/rigid.wgsl, the same operations in the same order):
+//! per dynamic body, the fluid's pressure force and torque on its boundary particles summed as
+//! the GPU's workgroup does (thread t sums particles start + t, start + t + RIGID_WG, ...; then
+//! a tree over the threads), the semi-implicit Euler step with gravity, and the wall contact.
+
+use crate::cpu::dfsph::grad_w;
+use crate::cpu::for_each_neighbour;
+use crate::cpu::motion::{cross3, mat_mul, quat_mat, quat_mul, quat_normalize, set_solid, Bodies, MODE_DYNAMIC, V};
+use crate::gpu::types::SimParams;
+use crate::sim::obstacle::{Solids, KIND_SPHERE};
+
+/// Threads per body of the GPU's reduction.
+pub const RIGID_WG: usize = 64;
+
+fn dot3(a: V, b: V) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// The fluid's force on a boundary particle at `xb` (N): `sum_i m (kappa_i + kappa_v_i) V grad W(x_i - x_b)`.
+pub fn particle_force(p: &SimParams, pos_s: &[[f32; 4]], ranges: &[[u32; 2]], kappa: &[f32], kappa_v: &[f32], xb: V) -> V {
+    let vol = p.mass / p.rest_density;
+    let mut f = [0.0f32; 3];
+    for_each_neighbour(p, pos_s, ranges, xb, |j, r, r2| {
+        let g = grad_w(p, r, r2);
+        let c = p.mass * (kappa[j] + kappa_v[j]) * vol;
+        f = [f[0] - c * g[0], f[1] - c * g[1], f[2] - c * g[2]];
+    });
+    f
+}
+
+/// `R diag(d) R^T v` for the rotation columns `m`.
+fn world_diag(m: &[V; 3], d: V, v: V) -> V {
+    let l = [dot3(m[0], v), dot3(m[1], v), dot3(m[2], v)];
+    mat_mul(m, [d[0] * l[0], d[1] * l[1], d[2] * l[2]])
+}
+
+/// Force and torque (about the body's position) on body `bi`, summed in the GPU's order.
+pub fn body_force(p: &SimParams, bodies: &Bodies, bi: usize, pos_s: &[[f32; 4]], ranges: &[[u32; 2]], kappa: &[f32], kappa_v: &[f32]) -> (V, V) {
+    use rayon::prelude::*;
+    let b = &bodies.list[bi];
+    let (start, end) = (b.range[0] as usize, b.range[1] as usize);
+    let mut tile: Vec<(V, V)> = (0..RIGID_WG)
+        .into_par_iter()
+        .map(|t| {
+            let (mut f, mut tq) = ([0.0f32; 3], [0.0f32; 3]);
+            let mut j = start + t;
+            while j < end {
+                let w = bodies.world[j];
+                let xb = [w[0], w[1], w[2]];
+                let fb = particle_force(p, pos_s, ranges, kappa, kappa_v, xb);
+                let r = [xb[0] - b.x[0], xb[1] - b.x[1], xb[2] - b.x[2]];
+                let tb = cross3(r, fb);
+                f = [f[0] + fb[0], f[1] + fb[1], f[2] + fb[2]];
+                tq = [tq[0] + tb[0], tq[1] + tb[1], tq[2] + tb[2]];
+                j += RIGID_WG;
+            }
+            (f, tq)
+        })
+        .collect();
+    let mut stride = RIGID_WG / 2;
+    while stride > 0 {
+        for t in 0..stride {
+            let (a, c) = (tile[t], tile[t + stride]);
+            tile[t] = ([a.0[0] + c.0[0], a.0[1] + c.0[1], a.0[2] + c.0[2]], [a.1[0] + c.1[0], a.1[1] + c.1[1], a.1[2] + c.1[2]]);
+        }
+        stride /= 2;
+    }
+    tile[0]
+}
+
+/// Twin of `integrate_body`: one step of body `bi` under `force` and `torque`, its wall
+/// contact, and its solid's new pose.
+pub fn integrate_body(p: &SimParams, dt: f32, bodies: &mut Bodies, bi: usize, force: V, torque: V, solids: &mut Solids) {
+    let cfg = bodies.cfg;
+    let b = &mut bodies.list[bi];
+    let im = b.inv_mass[0];
+    let ii = [b.inv_mass[1], b.inv_mass[2], b.inv_mass[3]];
+    let inertia = [1.0 / ii[0], 1.0 / ii[1], 1.0 / ii[2]];
+    let g = p.gravity;
+    let mut v = [0, 1, 2].map(|c| b.v[c] + dt * (force[c] * im + g[c]));
+    let m0 = quat_mat(b.q);
+    let w0 = [b.w[0], b.w[1], b.w[2]];
+    let gyro = cross3(w0, world_diag(&m0, inertia, w0));
+    let dw = world_diag(&m0, ii, [torque[0] - gyro[0], torque[1] - gyro[1], torque[2] - gyro[2]]);
+    let mut w = [0, 1, 2].map(|c| w0[c] + dt * dw[c]);
+    let mut x = [0, 1, 2].map(|c| b.x[c] + dt * v[c]);
+    let hw = 0.5 * dt;
+    let dq = quat_mul([w[0] * hw, w[1] * hw, w[2] * hw, 0.0], b.q);
+    let q = quat_normalize([b.q[0] + dq[0], b.q[1] + dq[1], b.q[2] + dq[2], b.q[3] + dq[3]]);
+    let m = quat_mat(q);
+    for face in 0..6usize {
+        let a = face / 2;
+        let hi = face & 1 == 1;
+        let sgn = if hi { -1.0f32 } else { 1.0 };
+        let mut best = [0.0f32; 3];
+        let mut depth = -1.0e30f32;
+        for c in 0..8u32 {
+            let l = [
+                if c & 1 != 0 { b.half[0] } else { -b.half[0] },
+                if c & 2 != 0 { b.half[1] } else { -b.half[1] },
+                if c & 4 != 0 { b.half[2] } else { -b.half[2] },
+            ];
+            let mut r = mat_mul(&m, l);
+            if b.range[2] == KIND_SPHERE {
+                r = [0.0; 3];
+                r[a] = -sgn * b.half[0];
+            }
+            let pt = x[a] + r[a];
+            let d = if hi { pt - p.domain_max[a] } else { p.domain_min[a] - pt };
+            if d > depth {
+                depth = d;
+                best = r;
+            }
+        }
+        if !(depth > 0.0) {
+            continue;
+        }
+        x[a] += sgn * depth;
+        let mut n = [0.0f32; 3];
+        n[a] = sgn;
+        let cr = cross3(w, best);
+        let u = [v[0] + cr[0], v[1] + cr[1], v[2] + cr[2]];
+        let un = u[0] * n[0] + u[1] * n[1] + u[2] * n[2];
+        if !(un < 0.0) {
+            continue;
+        }
+        let rn = cross3(best, n);
+        let kn = im + dot3(rn, world_diag(&m, ii, rn));
+        let jn = -(1.0 + cfg.restitution) * un / kn;
+        let mut jv = [jn * n[0], jn * n[1], jn * n[2]];
+        let ut = [u[0] - un * n[0], u[1] - un * n[1], u[2] - un * n[2]];
+        let lt = (ut[0] * ut[0] + ut[1] * ut[1] + ut[2] * ut[2]).sqrt();
+        if lt > 0.0 {
+            let tt = [ut[0] / lt, ut[1] / lt, ut[2] / lt];
+            let rt = cross3(best, tt);
+            let kt = im + dot3(rt, world_diag(&m, ii, rt));
+            let jt = (lt / kt).min(cfg.friction * jn);
+            jv = [jv[0] - jt * tt[0], jv[1] - jt * tt[1], jv[2] - jt * tt[2]];
+        }
+        v = [v[0] + jv[0] * im, v[1] + jv[1] * im, v[2] + jv[2] * im];
+        let dwc = world_diag(&m, ii, cross3(best, jv));
+        w = [w[0] + dwc[0], w[1] + dwc[1], w[2] + dwc[2]];
+    }
+    b.x = [x[0], x[1], x[2], 0.0];
+    b.q = q;
+    b.v = [v[0], v[1], v[2], 0.0];
+    b.w = [w[0], w[1], w[2], 0.0];
+    let s = b.info[3] as usize;
+    set_solid(solids, s, x, q, v, w);
+}
+
+/// The whole stage: every dynamic body moved by the fluid's pressure (this substep's summed
+/// kappas, sorted like `pos_s`) and gravity.
+pub fn rigid(p: &SimParams, bodies: &mut Bodies, pos_s: &[[f32; 4]], ranges: &[[u32; 2]], kappa: &[f32], kappa_v: &[f32], solids: &mut Solids) {
+    for bi in 0..bodies.list.len() {
+        if bodies.list[bi].info[0] != MODE_DYNAMIC {
+            continue;
+        }
+        let (f, t) = body_force(p, bodies, bi, pos_s, ranges, kappa, kappa_v);
+        integrate_body(p, p.dt, bodies, bi, f, t, solids);
+    }
+}

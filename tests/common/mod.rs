@@ -117,7 +117,7 @@ pub fn params(c: &Config, n: usize) -> (SimParams, [[f32; 4]; WALL_TABLE_LEN], u
 pub fn setup(c: &Config, pos: Vec<[f32; 4]>, vel: Vec<[f32; 4]>) -> SimSetup {
     let (params, table, substeps) = params(c, pos.len());
     let step = tidal::sim::timestep::fixed_cfg(&params, substeps);
-    SimSetup { params, table, pos, vel, boundary: Vec::new(), obstacles: Default::default(), substeps, step, spacing: c.spacing, backend: tidal::scene::Backend::Gpu, tank: None, diffuse: None }
+    SimSetup { params, table, pos, vel, boundary: Vec::new(), obstacles: Default::default(), bodies: None, substeps, step, spacing: c.spacing, backend: tidal::scene::Backend::Gpu, tank: None, diffuse: None }
 }
 
 /// A lattice block of particles at `spacing`, cell centres from `lo` to `hi`.

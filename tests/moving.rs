@@ -1,0 +1,176 @@
+//! Moving obstacles (`[obstacle.motion]`, `[[obstacle.keyframe]]`, src/sim/motion.rs): bad inputs
+//! refused through the binary; the motion stage on the GPU bit for bit against its CPU twin; a
+//! piston wave maker's wave travels at the shallow-water speed and no particle ever ends inside
+//! the moving paddle.
+//!
+//! Tolerances. The crest speed of a long wave of height A on depth d is sqrt(g (d + A)) (the
+//! solitary wave's speed, Boussinesq/Russell); the measured speed is a least-squares slope of the
+//! crest's position over frames, within 10% (the issue's bound: the wave is short and only ten
+//! particle layers deep, so dispersion and the coarse surface take some percent). Inside the
+//! paddle: after integrate's projection a particle lies on or outside the paddle's surface at
+//! the substep's end pose, up to the rounding of the projection (1e-6 m, as tests/obstacles.rs).
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use common::ctx;
+use tidal::gpu::readback::read_buffer;
+use tidal::scene::Scene;
+use tidal::sim::{SimSetup, Simulation};
+
+fn fixtures() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")
+}
+
+/// Every `tests/fixtures/moving_*.toml` is refused with exit code 2, naming the file, the field
+/// and what is wrong.
+#[test]
+fn bad_moving_obstacles_are_refused_naming_file_and_field() {
+    let cases: &[(&str, &str, &str)] = &[
+        ("mesh", "obstacle[0].shape", "\"mesh\" cannot be a moving obstacle"),
+        ("keyframe_order", "obstacle[0].keyframe[1].time", "keyframe times must be strictly increasing"),
+        ("zero_period", "obstacle[0].motion.period", "must be > 0"),
+        ("motion_and_keyframe", "obstacle[0].motion", "not both"),
+        ("dynamic_no_density", "obstacle[0].density", "a dynamic obstacle requires `density`"),
+        ("dynamic_density_range", "obstacle[0].density", "must be > 0"),
+        ("density_static", "obstacle[0].density", "is only used by a dynamic obstacle"),
+    ];
+    let mut found: Vec<String> = std::fs::read_dir(fixtures())
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .filter(|n| n.starts_with("moving_") && n.ends_with(".toml"))
+        .collect();
+    found.sort();
+    assert_eq!(found.len(), cases.len(), "every moving fixture is a case: {found:?}");
+    let tmp = tempfile::tempdir().unwrap();
+    for (name, field, says) in cases {
+        let file = fixtures().join(format!("moving_{name}.toml"));
+        let out = Command::new(env!("CARGO_BIN_EXE_tidal"))
+            .args(["render", &file.to_string_lossy(), "--progress", "none", "--frames", "1", "--out"])
+            .arg(tmp.path())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        assert!(!err.contains("panicked"), "{name}: {err}");
+        assert!(err.contains(&format!("{}: field `{field}`: ", file.display())), "{name}: names the file and {field}: {err}");
+        assert!(err.contains(says), "{name}: says {says:?}: {err}");
+    }
+}
+
+/// A small tank with a paddle moved by translation keyframes (and a static wall beside it), on
+/// `backend`.
+fn keyed_scene(backend: &str) -> Scene {
+    let text = format!(
+        "name = \"keyed\"\n[domain]\nmin = [0, 0, 0]\nmax = [0.4, 0.3, 0.1]\n\
+         [[fluid]]\nmin = [0.1, 0, 0]\nmax = [0.4, 0.1, 0.1]\n\
+         [[obstacle]]\nshape = \"box\"\nsize = [0.04, 0.3, 0.1]\ntranslation = [0.06, 0.15, 0.05]\n\
+         [[obstacle.keyframe]]\ntime = 0.0\n[[obstacle.keyframe]]\ntime = 0.2\ntranslation = [0.12, 0.15, 0.05]\n\
+         [[obstacle]]\nshape = \"box\"\nsize = [0.04, 0.04, 0.1]\ntranslation = [0.3, 0.02, 0.05]\n\
+         [simulation]\nspacing = 0.02\nbackend = \"{backend}\"\n[output]\nfps = 50\n"
+    );
+    Scene::from_toml_str(&text, "test", &[]).expect("scene")
+}
+
+/// The motion stage on the GPU equals its twin bit for bit (the bodies' poses, the solids, the
+/// re-binned boundary's positions, velocities and cell ranges); over six substeps of a paddle
+/// pushing water the GPU and CPU runs agree to rounding (tests/dfsph_gpu.rs's bounds: the GPU may
+/// fuse multiply-adds in the solves).
+#[test]
+fn motion_gpu_matches_twin() {
+    let ctx = ctx();
+    let setup = |backend: &str| SimSetup::from_scene(&keyed_scene(backend), ctx.max_binding()).unwrap();
+    let gs = setup("gpu");
+    let mut g = Simulation::new(&ctx, &gs).unwrap();
+    assert!(!g.on_cpu());
+    g.begin_frame(&ctx).unwrap();
+    let step = g.substep(&ctx).unwrap();
+    let p = gs.params;
+    let b = &g.buffers;
+    let nb = p.num_boundary as usize;
+    let mut bodies = gs.bodies.clone().expect("a moving obstacle");
+    let mut solids = gs.obstacles.packed.clone();
+    bodies.set_clock(0.0);
+    let twin = bodies.motion(&p, &step, &mut solids);
+    let bits = |v: &[[f32; 4]]| v.iter().flat_map(|p| p.map(f32::to_bits)).collect::<Vec<_>>();
+    assert_eq!(bits(&read_buffer::<[f32; 4]>(&ctx, &b.bnd_pos, nb).unwrap()), bits(&twin.pos), "boundary positions");
+    assert_eq!(bits(&read_buffer::<[f32; 4]>(&ctx, &b.bnd_vel, nb).unwrap()), bits(&twin.vel), "boundary velocities");
+    assert_eq!(read_buffer::<[u32; 2]>(&ctx, &b.bnd_ranges, p.grid_dims[3] as usize).unwrap(), twin.ranges, "boundary ranges");
+    let gsol: Vec<tidal::gpu::types::SolidGpu> = read_buffer(&ctx, &b.solids, 2).unwrap();
+    assert_eq!(gsol, solids.list, "the solids' poses");
+    assert!(gsol[0].trans[0] > 0.06 && gsol[0].vel[0] > 0.29, "the paddle moves at 0.3 m/s: {:?}", gsol[0]);
+    assert_eq!((gsol[0].moving, gsol[1].moving), (1, 0));
+    assert!(twin.vel.iter().filter(|v| v[0] > 0.29).count() as u64 == gs.obstacles.boundary_counts[0], "every paddle particle moves");
+
+    let cs = setup("cpu");
+    let mut c = Simulation::new(&ctx, &cs).unwrap();
+    c.begin_frame(&ctx).unwrap();
+    c.substep(&ctx).unwrap();
+    for _ in 0..5 {
+        g.substep(&ctx).unwrap();
+        c.substep(&ctx).unwrap();
+    }
+    let (gs, cs) = (g.read_state(&ctx).unwrap(), c.read_state(&ctx).unwrap());
+    assert_eq!(gs.ids, cs.ids);
+    let dx = gs.pos.iter().zip(&cs.pos).map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0f32, f32::max)).fold(0.0f32, f32::max);
+    assert!(dx <= 1e-5, "positions differ by {dx} m");
+    let vm = cs.vel.iter().map(|v| v[0].abs().max(v[1].abs()).max(v[2].abs())).fold(0.0f32, f32::max);
+    let dv = gs.vel.iter().zip(&cs.vel).map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0f32, f32::max)).fold(0.0f32, f32::max);
+    assert!(dv <= 1e-3 * vm, "velocities differ by {dv} (max {vm})");
+    // The paddle pushed the water.
+    assert!(cs.vel.iter().any(|v| v[0] > 0.05), "no particle was pushed");
+}
+
+/// A piston stroke in a 1 m tank with 0.1 m of water: the wave's crest travels at about
+/// sqrt(g (d + A)) (within 10%), and no particle is inside the paddle at any frame.
+#[test]
+fn piston_wave_travels_at_the_shallow_water_speed() {
+    let ctx = ctx();
+    let (d, stroke, t_stroke) = (0.1f32, 0.05f32, 0.25f32);
+    let text = format!(
+        "name = \"piston\"\n[domain]\nmin = [0, 0, 0]\nmax = [1.2, 0.3, 0.04]\n\
+         [[fluid]]\nmin = [0.08, 0, 0]\nmax = [1.2, {d}, 0.04]\n\
+         [[obstacle]]\nshape = \"box\"\nsize = [0.04, 0.3, 0.04]\ntranslation = [0.06, 0.15, 0.02]\nslip = \"free-slip\"\n\
+         [[obstacle.keyframe]]\ntime = 0.0\n[[obstacle.keyframe]]\ntime = {t_stroke}\ntranslation = [{}, 0.15, 0.02]\n\
+         [simulation]\nspacing = 0.01\nbackend = \"cpu\"\n[output]\nfps = 20\n",
+        0.06 + stroke
+    );
+    let scene = Scene::from_toml_str(&text, "test", &[]).expect("scene");
+    let setup = SimSetup::from_scene(&scene, ctx.max_binding()).unwrap();
+    let mut sim = Simulation::new(&ctx, &setup).unwrap();
+    let mut crests: Vec<(f32, f32, f32)> = Vec::new();
+    for f in 1..=20u32 {
+        sim.advance_frame(&ctx).unwrap();
+        sim.check_flags(&ctx, f, 0).unwrap();
+        let t = f as f32 / 20.0;
+        let s = sim.read_state(&ctx).unwrap();
+        // The paddle's x extent at t (keyframes: linear, then held).
+        let cx = 0.06 + stroke * (t / t_stroke).min(1.0);
+        for p in &s.pos {
+            let inside = (p[0] - cx).abs() < 0.02 - 1e-6 && p[1] < 0.3 - 1e-6;
+            assert!(!inside, "frame {f}: a particle at {p:?} is inside the paddle (x {cx} +- 0.02)");
+        }
+        // Surface height per 2 cm column beyond the paddle: the highest particle.
+        let mut h = [0.0f32; 60];
+        for p in &s.pos {
+            let k = ((p[0] / 0.02) as usize).min(59);
+            h[k] = h[k].max(p[1]);
+        }
+        let (k, top) = (12..58).map(|k| (k, h[k])).fold((0, 0.0f32), |a, b| if b.1 > a.1 { b } else { a });
+        crests.push((t, 0.02 * (k as f32 + 0.5), top));
+    }
+    // The crest once clear of the paddle and before the far wall: x in 0.35 .. 1.0 m.
+    let pts: Vec<&(f32, f32, f32)> = crests.iter().filter(|c| c.1 > 0.35 && c.1 < 1.0).collect();
+    assert!(pts.len() >= 4, "crest track too short: {crests:?}");
+    let n = pts.len() as f32;
+    let (mt, mx) = (pts.iter().map(|c| c.0).sum::<f32>() / n, pts.iter().map(|c| c.1).sum::<f32>() / n);
+    let speed = pts.iter().map(|c| (c.0 - mt) * (c.1 - mx)).sum::<f32>() / pts.iter().map(|c| (c.0 - mt) * (c.0 - mt)).sum::<f32>();
+    // The top particle's centre is half a spacing below the surface.
+    let amp = pts.iter().map(|c| c.2).sum::<f32>() / n + 0.005 - d;
+    let want = (9.81 * (d + amp)).sqrt();
+    eprintln!("crest track {crests:?}; speed {speed} m/s, amplitude {amp} m, sqrt(g (d + A)) = {want} m/s");
+    assert!(amp > 0.005, "no wave: amplitude {amp}");
+    assert!((speed - want).abs() < 0.1 * want, "crest speed {speed} m/s, want {want} m/s within 10%");
+}

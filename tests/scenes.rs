@@ -38,7 +38,7 @@ fn inside(p: [f32; 3], min: [f32; 3], max: [f32; 3]) -> bool {
 
 #[test]
 fn every_builtin_loads_validates_and_samples_inside_its_blocks() {
-    assert_eq!(Scene::builtin_names(), ["cube_drop", "dam_break", "tiny", "pool", "droplet", "obstacle_dam", "bunny_bath"]);
+    assert_eq!(Scene::builtin_names(), ["cube_drop", "dam_break", "tiny", "pool", "droplet", "obstacle_dam", "bunny_bath", "wave_tank", "floating"]);
     for name in Scene::builtin_names() {
         let s = builtin(name);
         assert_eq!(&s.name, name);

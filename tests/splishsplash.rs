@@ -279,11 +279,22 @@ fn a_missing_unit_box_obj_is_taken_as_splishsplashs_unit_box() {
     assert!(m.warnings.iter().any(|w| w.contains("RigidBodies[0].geometryFile") && w.contains("taken as SPlisHSPlasH's data/models/UnitBox.obj")), "{:#?}", m.warnings);
 }
 
+/// `"isDynamic": true` with a `density` maps to a dynamic obstacle of that density, and the scene
+/// loads (validates) as a tidal scene.
+#[test]
+fn a_dynamic_rigid_body_maps_to_a_dynamic_obstacle() {
+    let m = mapped("dynamic_body.json");
+    assert_eq!(get(&m.table, "obstacle[0].dynamic").as_bool(), Some(true));
+    assert_eq!(get(&m.table, "obstacle[0].density").as_float(), Some(500.0));
+    assert_eq!(get(&m.table, "obstacle[0].shape").as_str(), Some("box"));
+    let scene = Scene::load(fixture("dynamic_body.json").to_str().unwrap(), &["simulation.particles=2000".into()]).unwrap();
+    assert!(scene.obstacle[0].dynamic && scene.obstacle[0].density == Some(500.0));
+}
+
 #[test]
 fn bad_json_scenes_are_scene_errors_naming_the_path_and_value() {
     let cases: &[(&str, &[&str])] = &[
         ("syntax.json", &["JSON syntax error at line 5, column 3", "expected `,` or `}`", "\"simulationMethod\": 4"]),
-        ("dynamic_body.json", &["field `RigidBodies[1].isDynamic`", "true", "dynamic rigid bodies are not supported yet"]),
         ("emitter.json", &["field `Emitters[0]`", "emitters are not supported yet"]),
         ("mesh_missing.json", &["field `RigidBodies[1].geometryFile`", "\"../meshes/pillar.obj\" not found", "relative to the scene file's folder"]),
         ("no_domain.json", &["field `RigidBodies`", "the domain cannot be derived", "\"mapInvert\": true"]),

@@ -12,8 +12,29 @@ struct VsOut {
     @location(2) world: vec3<f32>,
 }
 
+// The pose of a moving obstacle at the rendered frame (the layout of `Solid`: rows of the
+// world-to-local rotation, i.e. the columns of the local-to-world one, and the translation).
+struct Pose {
+    m0: vec4<f32>,
+    m1: vec4<f32>,
+    m2: vec4<f32>,
+    trans: vec4<f32>,
+    rest: array<vec4<f32>, 6>,
+}
+
+@group(0) @binding(1) var<uniform> poses: array<Pose, 64>;
+
+// `solid`: the obstacle of a moving obstacle's vertex (given in its local frame), or
+// 0xffffffff for a static one's (world space, drawn as given).
 @vertex
-fn vs(@location(0) pos: vec3<f32>, @location(1) normal: vec3<f32>) -> VsOut {
+fn vs(@location(0) local: vec3<f32>, @location(1) local_n: vec3<f32>, @location(2) solid: u32) -> VsOut {
+    var pos = local;
+    var normal = local_n;
+    if (solid != 0xffffffffu) {
+        let e = poses[solid];
+        pos = e.m0.xyz * local.x + e.m1.xyz * local.y + e.m2.xyz * local.z + e.trans.xyz;
+        normal = e.m0.xyz * local_n.x + e.m1.xyz * local_n.y + e.m2.xyz * local_n.z;
+    }
     let v = camera.view * vec4<f32>(pos, 1.0);
     var o: VsOut;
     o.clip = camera.proj * v;

@@ -159,7 +159,7 @@ impl Renderer {
         let depth_key = storage_buffer(ctx, "tidal.spheres.depth", pixels * 4);
         let index_key = storage_buffer(ctx, "tidal.spheres.index", pixels * 4);
         let color = storage_buffer(ctx, "tidal.spheres.color", pixels * 4);
-        let obstacles = fluid::obstacles::ObstacleLayer::new(ctx, &camera, &sim.obstacles, width, height)?;
+        let obstacles = fluid::obstacles::ObstacleLayer::of_sim(ctx, &camera, sim, width, height)?;
         let mut own = obstacles.bindings();
         own.extend(vec![
             ("camera", camera.as_entire_binding()),

@@ -765,9 +765,10 @@ fn rigid_bodies(root: &mut Obj, t: &mut Table, cx: &mut Cx) -> Result<Vec<Value>
     let mut obstacles = Vec::new();
     let mut domain: Option<String> = None;
     for mut b in root.list("RigidBodies", cx)? {
-        if b.boolean("isDynamic", cx)? == Some(true) {
-            return Err(cx.err(&b.key("isDynamic"), "true: dynamic rigid bodies are not supported yet; set it to false for a static obstacle"));
-        }
+        let dynamic_path = b.key("isDynamic");
+        let dynamic = b.boolean("isDynamic", cx)? == Some(true);
+        // SPlisHSPlasH's default rigid-body density.
+        let density = if dynamic { Some(b.num_or("density", 1000.0, cx)?) } else { None };
         if b.boolean("isAnimated", cx)? == Some(true) {
             return Err(cx.err(&b.key("isAnimated"), "true: animated rigid bodies are not supported yet; set it to false for a static obstacle"));
         }
@@ -838,6 +839,13 @@ fn rigid_bodies(root: &mut Obj, t: &mut Table, cx: &mut Cx) -> Result<Vec<Value>
         }
         if s != DVec3::ONE {
             o.insert("scale".into(), floats(s));
+        }
+        if let Some(d) = density {
+            if o.get("shape").and_then(Value::as_str) != Some("box") {
+                return Err(cx.err(&dynamic_path, format!("true with the mesh {file}: tidal's dynamic bodies are boxes, spheres and cylinders; give a box mesh or set it to false")));
+            }
+            o.insert("dynamic".into(), Value::Boolean(true));
+            o.insert("density".into(), float(d));
         }
         cx.from(&format!("obstacle[{}]", obstacles.len()), &b.path);
         obstacles.push(Value::Table(o));

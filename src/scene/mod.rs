@@ -154,9 +154,11 @@ const BUILTINS: &[(&str, &str)] = &[
     ("droplet", include_str!("../../scenes/droplet.toml")),
     ("obstacle_dam", include_str!("../../scenes/obstacle_dam.toml")),
     ("bunny_bath", include_str!("../../scenes/bunny_bath.toml")),
+    ("wave_tank", include_str!("../../scenes/wave_tank.toml")),
+    ("floating", include_str!("../../scenes/floating.toml")),
 ];
 
-const BUILTIN_NAMES: &[&str] = &["cube_drop", "dam_break", "tiny", "pool", "droplet", "obstacle_dam", "bunny_bath"];
+const BUILTIN_NAMES: &[&str] = &["cube_drop", "dam_break", "tiny", "pool", "droplet", "obstacle_dam", "bunny_bath", "wave_tank", "floating"];
 
 /// Rewrites every float (all of them f32 in a scene) as the shortest decimal that reads back as
 /// the same f32, so written scenes say `0.35` rather than `0.3499999940395355`.

@@ -207,8 +207,9 @@ pub struct Simulation {
     /// Moving obstacles (sim/motion) on the GPU backend: the stage, and the host copy of the
     /// bodies whose clocks it writes per frame (the CPU backend's twin keeps its own).
     motion: Option<(Box<motion::Motion>, crate::cpu::motion::Bodies)>,
-    /// Whether any obstacle moves (`SimSetup::bodies`).
+    /// Whether any obstacle moves (`SimSetup::bodies`), and which (per obstacle).
     pub moving: bool,
+    pub moving_solids: Vec<bool>,
 }
 
 impl Simulation {
@@ -287,6 +288,7 @@ impl Simulation {
             diffuse_gpu,
             motion,
             moving: setup.bodies.is_some(),
+            moving_solids: setup.obstacles.packed.list.iter().map(|s| s.moving != 0).collect(),
         };
         let mut rec = Recorder::untimed(ctx, "tidal.analyse");
         sim.encode_analyse(&mut rec)?;

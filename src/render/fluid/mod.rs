@@ -283,7 +283,7 @@ impl FluidRenderer {
     pub fn new(ctx: &GpuContext, sim: &Simulation, width: u32, height: u32) -> Result<FluidRenderer> {
         check_binding(ctx, width, height, "splat buffer")?;
         let targets = Targets::new(ctx, width, height, sim.diffuse.is_some());
-        let obstacles = obstacles::ObstacleLayer::new(ctx, &targets.camera, &sim.obstacles, width, height)?;
+        let obstacles = obstacles::ObstacleLayer::of_sim(ctx, &targets.camera, sim, width, height)?;
         Ok(FluidRenderer {
             width,
             height,

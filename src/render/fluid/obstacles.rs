@@ -45,20 +45,60 @@ pub struct ObstacleLayer {
     zbuffer: Target,
     /// (vertex buffer, vertex count, pipeline, camera bind group); None without obstacles.
     draw: Option<(wgpu::Buffer, u32, wgpu::RenderPipeline, wgpu::BindGroup)>,
+    /// Moving obstacles: the simulation's solids (their poses at the frame's time, written by
+    /// sim/motion and sim/rigid) and the uniform copy the vertex shader reads (`MAX_MOVING`).
+    poses: Option<(wgpu::Buffer, wgpu::Buffer, u64)>,
 }
+
+/// Bytes of one pose in the vertex shader's uniform array (a `SolidGpu`).
+const POSE_BYTES: u64 = std::mem::size_of::<crate::gpu::types::SolidGpu>() as u64;
+/// `Vertex.solid` of a static obstacle (its vertices are in world space).
+const STATIC: u32 = u32::MAX;
 
 impl ObstacleLayer {
     /// Tessellates `solids` and builds the pipeline for `width` x `height` frames whose camera
     /// is the uniform `camera`; without solids, 1 x 1 images cleared once.
     pub fn new(ctx: &GpuContext, camera: &wgpu::Buffer, solids: &[Solid], width: u32, height: u32) -> Result<ObstacleLayer> {
-        let verts: Vec<[f32; 6]> =
-            solids.iter().flat_map(|s| triangles(s, SEGMENTS)).map(|(p, n)| [p[0], p[1], p[2], n[0], n[1], n[2]]).collect();
+        Self::posed(ctx, camera, solids, None, width, height)
+    }
+
+    /// The layer of a simulation's obstacles: a moving one is tessellated in its local frame and
+    /// placed by the vertex shader at its pose of the rendered frame, read from the simulation's
+    /// `solids` buffer (the pose at the end of the frame's last substep).
+    pub fn of_sim(ctx: &GpuContext, camera: &wgpu::Buffer, sim: &crate::sim::Simulation, width: u32, height: u32) -> Result<ObstacleLayer> {
+        let posed = sim.moving.then(|| (sim.moving_solids.as_slice(), &sim.buffers.solids));
+        Self::posed(ctx, camera, &sim.obstacles, posed, width, height)
+    }
+
+    fn posed(ctx: &GpuContext, camera: &wgpu::Buffer, solids: &[Solid], posed: Option<(&[bool], &wgpu::Buffer)>, width: u32, height: u32) -> Result<ObstacleLayer> {
+        let moving = |k: usize| posed.is_some_and(|(m, _)| m.get(k).copied().unwrap_or(false));
+        let verts: Vec<[f32; 7]> = solids
+            .iter()
+            .enumerate()
+            .flat_map(|(k, s)| {
+                if moving(k) {
+                    let local = Solid { rot: glam::Mat3::IDENTITY, trans: glam::Vec3::ZERO, ..s.clone() };
+                    triangles(&local, SEGMENTS).into_iter().map(|(p, n)| [p[0], p[1], p[2], n[0], n[1], n[2], f32::from_bits(k as u32)]).collect::<Vec<_>>()
+                } else {
+                    triangles(s, SEGMENTS).into_iter().map(|(p, n)| [p[0], p[1], p[2], n[0], n[1], n[2], f32::from_bits(STATIC)]).collect()
+                }
+            })
+            .collect();
+        let max = crate::scene::obstacle::MAX_MOVING as u64;
+        let pose_buf = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("tidal.obstacles.poses"),
+            size: max * POSE_BYTES,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let poses = posed.map(|(_, src)| (src.clone(), pose_buf.clone(), src.size().min(max * POSE_BYTES)));
         let (w, h) = if verts.is_empty() { (1, 1) } else { (width, height) };
         let layer = |draw| ObstacleLayer {
             color: target(ctx, "tidal.obstacles.color", w, h, OBSTACLE_COLOR_FORMAT),
             depth: target(ctx, "tidal.obstacles.depth", w, h, OBSTACLE_DEPTH_FORMAT),
             zbuffer: target(ctx, "tidal.obstacles.zbuffer", w, h, ZBUFFER_FORMAT),
             draw,
+            poses: poses.clone(),
         };
         if verts.is_empty() {
             let l = layer(None);
@@ -79,24 +119,35 @@ impl ObstacleLayer {
         let scope = crate::gpu::kernel::ErrorScope::validation(ctx, "tidal.obstacles");
         let bgl = ctx.device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("tidal.obstacles"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
-                ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
-                count: None,
-            }],
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::VERTEX,
+                    ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
+                    count: None,
+                },
+            ],
         });
         let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("tidal.obstacles"),
             layout: &bgl,
-            entries: &[wgpu::BindGroupEntry { binding: 0, resource: camera.as_entire_binding() }],
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: camera.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: pose_buf.as_entire_binding() },
+            ],
         });
         let layout = ctx.device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("tidal.obstacles"),
             bind_group_layouts: &[Some(&bgl)],
             immediate_size: 0,
         });
-        let attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
+        let attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Uint32];
         let pipeline = ctx.device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("tidal.obstacles"),
             layout: Some(&layout),
@@ -104,7 +155,7 @@ impl ObstacleLayer {
                 module: &module.module,
                 entry_point: Some("vs"),
                 compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout { array_stride: 24, step_mode: wgpu::VertexStepMode::Vertex, attributes: &attrs })],
+                buffers: &[Some(wgpu::VertexBufferLayout { array_stride: 28, step_mode: wgpu::VertexStepMode::Vertex, attributes: &attrs })],
             },
             primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, cull_mode: None, ..Default::default() },
             depth_stencil: Some(wgpu::DepthStencilState {
@@ -138,6 +189,9 @@ impl ObstacleLayer {
     pub fn encode(&self, rec: &mut Recorder) -> Result<()> {
         if self.draw.is_none() {
             return Ok(());
+        }
+        if let Some((src, dst, size)) = &self.poses {
+            rec.encoder().copy_buffer_to_buffer(src, 0, dst, 0, *size);
         }
         rec.render_pass("obstacles", |enc, writes| self.pass(enc, writes))
     }

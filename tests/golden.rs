@@ -138,13 +138,14 @@ fn golden_with_diffuse_particles() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
-/// The obstacle built-ins (`obstacle_dam`: a box; `bunny_bath`: an OBJ mesh) at 3000 particles,
+/// The obstacle built-ins (`obstacle_dam`: a box; `bunny_bath`: an OBJ mesh; `wave_tank`: a
+/// piston paddle; `floating`: dynamic crates) at 3000 particles,
 /// 128 x 72, after 4 simulated frames, in the fluid pass.
 #[test]
 fn goldens_of_the_obstacle_scenes() {
     let ctx = ctx();
     let mut failures = Vec::new();
-    for name in ["obstacle_dam", "bunny_bath"] {
+    for name in ["obstacle_dam", "bunny_bath", "wave_tank", "floating"] {
         let sets: Vec<String> = ["simulation.particles=3000", "render.width=128", "render.height=72"].iter().map(|s| s.to_string()).collect();
         let scene = Scene::load(name, &sets).unwrap();
         let setup = SimSetup::from_scene(&scene, ctx.max_binding()).unwrap();

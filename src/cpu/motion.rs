@@ -53,7 +53,7 @@ pub fn quat_normalize(q: Q) -> Q {
 /// The rotation by the vector `s` (unit axis times angle, rad).
 pub fn quat_from_vec(s: V) -> Q {
     let th = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt();
-    if !(th > 0.0) {
+    if th.is_nan() || th <= 0.0 {
         return [0.0, 0.0, 0.0, 1.0];
     }
     let h = 0.5 * th;

@@ -112,7 +112,7 @@ pub fn integrate_body(p: &SimParams, dt: f32, bodies: &mut Bodies, bi: usize, fo
                 best = r;
             }
         }
-        if !(depth > 0.0) {
+        if depth.is_nan() || depth <= 0.0 {
             continue;
         }
         x[a] += sgn * depth;
@@ -121,7 +121,7 @@ pub fn integrate_body(p: &SimParams, dt: f32, bodies: &mut Bodies, bi: usize, fo
         let cr = cross3(w, best);
         let u = [v[0] + cr[0], v[1] + cr[1], v[2] + cr[2]];
         let un = u[0] * n[0] + u[1] * n[1] + u[2] * n[2];
-        if !(un < 0.0) {
+        if un.is_nan() || un >= 0.0 {
             continue;
         }
         let rn = cross3(best, n);

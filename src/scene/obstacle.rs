@@ -267,7 +267,7 @@ impl Obstacle {
             let c = Section { prefix: &mp };
             c.vec3("axis", m.axis)?;
             let n = super::check::norm(m.axis.map(f64::from));
-            if !(n >= 1e-6) {
+            if n.is_nan() || n < 1e-6 {
                 return Err(c.err("axis", format!("{} has length {}; give a direction such as [1, 0, 0]", fmt3(m.axis), super::check::fmt_approx(n))));
             }
             c.positive("amplitude", m.amplitude)?;
@@ -283,7 +283,7 @@ impl Obstacle {
             let c = Section { prefix: &kp };
             c.finite("time", key.time)?;
             if let Some(t) = last {
-                if !(key.time > t) {
+                if key.time <= t {
                     return Err(c.err("time", format!("{} is not after the previous key's {}; keyframe times must be strictly increasing", fmt_f32(key.time), fmt_f32(t))));
                 }
             }

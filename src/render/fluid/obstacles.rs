@@ -66,7 +66,7 @@ impl ObstacleLayer {
     /// placed by the vertex shader at its pose of the rendered frame, read from the simulation's
     /// `solids` buffer (the pose at the end of the frame's last substep).
     pub fn of_sim(ctx: &GpuContext, camera: &wgpu::Buffer, sim: &crate::sim::Simulation, width: u32, height: u32) -> Result<ObstacleLayer> {
-        let posed = sim.moving.then(|| (sim.moving_solids.as_slice(), &sim.buffers.solids));
+        let posed = sim.moving.then_some((sim.moving_solids.as_slice(), &sim.buffers.solids));
         Self::posed(ctx, camera, &sim.obstacles, posed, width, height)
     }
 

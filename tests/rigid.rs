@@ -124,3 +124,32 @@ fn rigid_gpu_follows_twin() {
         assert!((g.omega[k] - c.omega[k]).abs() <= 1e-3 * vm + 1e-6, "angular velocity {k}: {} vs {}", g.omega[k], c.omega[k]);
     }
 }
+
+/// A checkpoint holds the bodies: substeps after a restore repeat those after the save, bit for
+/// bit (both backends).
+#[test]
+fn a_checkpoint_restores_the_bodies() {
+    let ctx = ctx();
+    for backend in ["cpu", "gpu"] {
+        let setup = SimSetup::from_scene(&pool(500.0, 0.3, backend), ctx.max_binding()).unwrap();
+        let mut sim = Simulation::new(&ctx, &setup).unwrap();
+        sim.begin_frame(&ctx).unwrap();
+        for _ in 0..2 {
+            sim.substep(&ctx).unwrap();
+        }
+        let saved = sim.save_state(&ctx).unwrap();
+        assert!(saved.iter().any(|(n, _)| n.ends_with("bodies")), "{backend}: no bodies section");
+        let after = |sim: &mut Simulation| {
+            for _ in 0..2 {
+                sim.substep(&ctx).unwrap();
+            }
+            (solid(&ctx, sim), sim.read_state(&ctx).unwrap().pos)
+        };
+        let a = after(&mut sim);
+        sim.restore_state(&ctx, &saved, 2).unwrap();
+        let b = after(&mut sim);
+        assert_eq!(a.0, b.0, "{backend}: the body after the restore");
+        assert_eq!(a.1, b.1, "{backend}: the particles after the restore");
+        assert!(a.0.vel[1] < 0.0, "{backend}: the box falls");
+    }
+}

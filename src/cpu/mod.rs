@@ -437,6 +437,9 @@ impl CpuSim {
         ]
         .into_iter()
         .chain(self.diffuse.iter().flat_map(|d| d.save_state()))
+        .chain(self.bodies.iter().flat_map(|b| {
+            [("cpu.bodies".to_string(), bytemuck::cast_slice(&b.list).to_vec()), ("cpu.solids".to_string(), bytemuck::cast_slice(&self.solids.list).to_vec())]
+        }))
         .collect()
     }
 
@@ -468,6 +471,10 @@ impl CpuSim {
         self.kappa_v = take(sections, "cpu.kappa_v", n)?;
         if let Some(d) = &mut self.diffuse {
             d.restore_state(sections)?;
+        }
+        if let Some(b) = &mut self.bodies {
+            b.list = take(sections, "cpu.bodies", b.list.len())?;
+            self.solids.list = take(sections, "cpu.solids", self.solids.list.len())?;
         }
         Ok(())
     }

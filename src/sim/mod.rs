@@ -859,6 +859,11 @@ impl Simulation {
             let buf = self.buffers.by_name(name).ok_or_else(|| TidalError::Other(format!("internal: no buffer `{name}` to checkpoint")))?;
             out.push((name.to_string(), readback::read_buffer::<u8>(ctx, buf, buf.size() as usize)?));
         }
+        if let Some((m, _)) = &self.motion {
+            // The moving bodies' state (a dynamic body's pose and velocities live only here).
+            out.push(("bodies".into(), readback::read_buffer::<u8>(ctx, &m.bodies, m.bodies.size() as usize)?));
+            out.push(("solids".into(), readback::read_buffer::<u8>(ctx, &self.buffers.solids, self.buffers.solids.size() as usize)?));
+        }
         Ok(out)
     }
 
@@ -881,6 +886,15 @@ impl Simulation {
                 return Err(TidalError::Other(format!("checkpoint: buffer `{name}` has {} bytes, the simulation's has {}", bytes.len(), buf.size())));
             }
             ctx.queue.write_buffer(buf, 0, bytes);
+        }
+        if let Some((m, _)) = &self.motion {
+            for (name, buf) in [("bodies", &m.bodies), ("solids", &self.buffers.solids)] {
+                let bytes = section(sections, name)?;
+                if bytes.len() as u64 != buf.size() {
+                    return Err(TidalError::Other(format!("checkpoint: `{name}` has {} bytes, the simulation's has {}", bytes.len(), buf.size())));
+                }
+                ctx.queue.write_buffer(buf, 0, bytes);
+            }
         }
         self.steps = steps;
         Ok(())

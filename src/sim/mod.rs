@@ -19,11 +19,13 @@ pub mod hybrid;
 pub mod integrate;
 pub mod memory;
 pub mod mesh_file;
+pub mod motion;
 pub mod nonpressure;
 pub mod normals;
 pub mod obstacle;
 pub mod pressure;
 pub mod ranges;
+pub mod rigid;
 pub mod setup;
 pub mod solve;
 pub mod sort;
@@ -66,6 +68,10 @@ pub enum Stage {
     // Emitters and drains (sim/emitter, sim/drain), at a frame's end when the scene has them.
     Emitter,
     Drain,
+    // Moving obstacles (sim/motion), after the controller, and dynamic bodies (sim/rigid),
+    // after the pressure solve; only in scenes that have them.
+    Motion,
+    Rigid,
 }
 
 impl Stage {
@@ -114,6 +120,8 @@ impl Stage {
             Stage::DiffuseCompact => "diffuse_compact",
             Stage::Emitter => "emitter",
             Stage::Drain => "drain",
+            Stage::Motion => "motion",
+            Stage::Rigid => "rigid",
         }
     }
 }
@@ -138,6 +146,10 @@ fn upload_twin(ctx: &GpuContext, b: &Buffers, twin: &CpuSim) {
     ctx.queue.write_buffer(&b.normal, 0, bytemuck::cast_slice(&twin.normal));
     ctx.queue.write_buffer(&b.flags, 0, bytemuck::bytes_of(&twin.flags));
     ctx.queue.write_buffer(&b.step_state, 0, bytemuck::bytes_of(&twin.step));
+    if twin.bodies.is_some() {
+        // The moving solids' poses, for the renderer.
+        ctx.queue.write_buffer(&b.solids, 0, bytemuck::cast_slice(&twin.solids.gpu_list()));
+    }
 }
 
 /// Particle data read back from the GPU, in the buffers' current order.
@@ -206,6 +218,12 @@ pub struct Simulation {
     /// The particle count at setup (checkpoints are matched on it) and the buffers' capacity.
     pub initial_particles: u32,
     pub capacity: u32,
+    /// Moving obstacles (sim/motion) on the GPU backend: the stage, and the host copy of the
+    /// bodies whose clocks it writes per frame (the CPU backend's twin keeps its own).
+    motion: Option<(Box<motion::Motion>, crate::cpu::motion::Bodies)>,
+    /// Whether any obstacle moves (`SimSetup::bodies`), and which (per obstacle).
+    pub moving: bool,
+    pub moving_solids: Vec<bool>,
 }
 
 /// The emitter and drain stages on the GPU.
@@ -250,8 +268,8 @@ impl Simulation {
             Backend::Auto => ctx.info.device_type == wgpu::DeviceType::Cpu,
         };
         let engine = if cpu {
-            let mut twin = CpuSim::new(setup.params, setup.pos.clone(), setup.vel.clone()).with_boundary(&setup.boundary);
-            twin.solids = setup.obstacles.packed.clone();
+            let twin = CpuSim::new(setup.params, setup.pos.clone(), setup.vel.clone()).with_boundary(&setup.boundary);
+            let mut twin = twin.with_bodies(setup.bodies.clone(), setup.obstacles.packed.clone());
             twin.table = setup.table;
             twin.step_cfg = step_cfg;
             twin.diffuse = setup.diffuse.map(crate::cpu::diffuse::Twin::new);
@@ -273,6 +291,10 @@ impl Simulation {
                 timestep,
                 dfsph,
             }))
+        };
+        let motion = match (&engine, &setup.bodies) {
+            (Engine::Gpu(_), Some(bo)) => Some((Box::new(motion::Motion::new(ctx, &buffers, &setup.params, bo)?), bo.clone())),
+            _ => None,
         };
         let diffuse_gpu = match (&engine, setup.diffuse) {
             (Engine::Gpu(_), Some(d)) => Some(Box::new(diffuse::DiffuseStages::new(ctx, &buffers, d, n as u32)?)),
@@ -301,6 +323,9 @@ impl Simulation {
             engine,
             diffuse: setup.diffuse,
             diffuse_gpu,
+            motion,
+            moving: setup.bodies.is_some(),
+            moving_solids: setup.obstacles.packed.list.iter().map(|s| s.moving != 0).collect(),
         };
         if sim.flow.is_some() {
             // The layers due at time 0, and the drains, before the first frame.
@@ -384,6 +409,9 @@ impl Simulation {
         if stage == Stage::Sort {
             k.sort.encode_clears(rec.encoder(), &self.buffers);
         }
+        if matches!(stage, Stage::Motion | Stage::Rigid) {
+            return Err(TidalError::Other(format!("internal: {} runs in controlled substeps only (encode_substeps)", stage.name())));
+        }
         let iters = self.params.max_iterations;
         let b = &self.buffers;
         let d = k.dfsph.as_deref();
@@ -407,7 +435,7 @@ impl Simulation {
             Stage::Integrate => k.integrate.dispatch(pass, n),
             Stage::Factor | Stage::Divergence | Stage::Nonpressure | Stage::Pressure => {}
             Stage::DiffusePotential | Stage::DiffuseSpawn | Stage::DiffuseAdvect | Stage::DiffuseCompact => {}
-            Stage::Emitter | Stage::Drain => {}
+            Stage::Emitter | Stage::Drain | Stage::Motion | Stage::Rigid => {}
             },
         })
     }
@@ -477,7 +505,7 @@ impl Simulation {
             Stage::Integrate => k.integrate.dispatch_indirect(pass, args, p),
             Stage::Factor | Stage::Divergence | Stage::Nonpressure | Stage::Pressure => {}
             Stage::DiffusePotential | Stage::DiffuseSpawn | Stage::DiffuseAdvect | Stage::DiffuseCompact => {}
-            Stage::Emitter | Stage::Drain => {}
+            Stage::Emitter | Stage::Drain | Stage::Motion | Stage::Rigid => {}
             },
         })
     }
@@ -496,6 +524,15 @@ impl Simulation {
                     bytemuck::bytes_of(&self.params.tank_phase),
                 ),
             }
+        }
+        match (&mut self.motion, &mut self.engine) {
+            (Some((m, host)), _) => m.write_clock(rec.ctx(), host, self.frame_start),
+            (None, Engine::Cpu(twin)) => {
+                if let Some(b) = &mut twin.bodies {
+                    b.set_clock(self.frame_start);
+                }
+            }
+            _ => {}
         }
         self.frame_start += f64::from(self.step_cfg.frame_len);
         match &mut self.engine {
@@ -533,10 +570,18 @@ impl Simulation {
         let Engine::Gpu(k) = &self.engine else { unreachable!() };
         for i in 0..substeps {
             self.encode_stage_indirect(rec, k, Stage::Timestep)?;
+            if let Some((m, _)) = &self.motion {
+                m.encode(rec)?;
+            }
             if !(i == 0 && keys_uploaded) {
                 self.encode_stage_indirect(rec, k, Stage::Cells)?;
             }
             for stage in &Stage::of_solver(self.params.solver)[2..] {
+                if let (Stage::Integrate, Some((m, bo))) = (stage, &self.motion) {
+                    if let Some(r) = &m.rigid {
+                        r.encode(rec, bo.cfg.num_bodies)?;
+                    }
+                }
                 self.encode_stage_indirect(rec, k, *stage)?;
             }
         }
@@ -753,7 +798,10 @@ impl DfsphStages {
         if setup.boundary.len() != p.num_boundary as usize {
             return Err(TidalError::Other(format!("internal: {} boundary particles, params say {}", setup.boundary.len(), p.num_boundary)));
         }
-        let bnd = crate::cpu::dfsph::Boundary::new(p, &setup.boundary);
+        let bnd = match &setup.bodies {
+            Some(bo) => crate::cpu::dfsph::Boundary::moving(p, &bo.world, &bo.wvel),
+            None => crate::cpu::dfsph::Boundary::new(p, &setup.boundary),
+        };
         ctx.queue.write_buffer(&b.bnd_pos, 0, bytemuck::cast_slice(&bnd.pos));
         ctx.queue.write_buffer(&b.bnd_vel, 0, bytemuck::cast_slice(&bnd.vel));
         if !bnd.ranges.is_empty() {
@@ -969,6 +1017,11 @@ impl Simulation {
             let buf = self.buffers.by_name(name).ok_or_else(|| TidalError::Other(format!("internal: no buffer `{name}` to checkpoint")))?;
             out.push((name.to_string(), readback::read_buffer::<u8>(ctx, buf, buf.size() as usize)?));
         }
+        if let Some((m, _)) = &self.motion {
+            // The moving bodies' state (a dynamic body's pose and velocities live only here).
+            out.push(("bodies".into(), readback::read_buffer::<u8>(ctx, &m.bodies, m.bodies.size() as usize)?));
+            out.push(("solids".into(), readback::read_buffer::<u8>(ctx, &self.buffers.solids, self.buffers.solids.size() as usize)?));
+        }
         Ok(out)
     }
 
@@ -1001,6 +1054,15 @@ impl Simulation {
                 return Err(TidalError::Other(format!("checkpoint: buffer `{name}` has {} bytes, the simulation's has {}", bytes.len(), buf.size())));
             }
             ctx.queue.write_buffer(buf, 0, bytes);
+        }
+        if let Some((m, _)) = &self.motion {
+            for (name, buf) in [("bodies", &m.bodies), ("solids", &self.buffers.solids)] {
+                let bytes = section(sections, name)?;
+                if bytes.len() as u64 != buf.size() {
+                    return Err(TidalError::Other(format!("checkpoint: `{name}` has {} bytes, the simulation's has {}", bytes.len(), buf.size())));
+                }
+                ctx.queue.write_buffer(buf, 0, bytes);
+            }
         }
         self.steps = steps;
         Ok(())

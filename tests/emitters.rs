@@ -5,7 +5,7 @@
 mod common;
 
 use std::collections::HashSet;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use common::{ctx, Rng};
@@ -16,10 +16,6 @@ use tidal::sim::{SimSetup, Simulation};
 
 fn tidal() -> Command {
     Command::new(env!("CARGO_BIN_EXE_tidal"))
-}
-
-fn fixtures() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")
 }
 
 /// A 0.4 m box with a 10 x 4 x 10 cm block in a corner (50 particles at 2 cm) and a 10 x 10 cm
@@ -317,22 +313,8 @@ fn bad_emitters_and_drains_are_refused_naming_file_and_field() {
         ("inverted_drain", "drain[0].max", "must exceed min = [0.3, 0, 0] on every axis"),
         ("parallel_tangent", "emitter[0].tangent", "is parallel to the normal"),
     ];
-    let found: Vec<String> = std::fs::read_dir(fixtures())
-        .unwrap()
-        .filter_map(|e| e.ok()?.file_name().into_string().ok())
-        .filter(|n| n.starts_with("emitter_") && n.ends_with(".toml"))
-        .collect();
-    assert_eq!(found.len(), cases.len(), "every emitter fixture is a case: {found:?}");
+    common::assert_bad_fixtures("emitter_", cases);
     let tmp = tempfile::tempdir().unwrap();
-    for (name, field, says) in cases {
-        let file = fixtures().join(format!("emitter_{name}.toml"));
-        let out = tidal().args(["render", &file.to_string_lossy(), "--progress", "none", "--frames", "1", "--out"]).arg(tmp.path()).output().unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
-        assert!(!err.contains("panicked"), "{name}: {err}");
-        assert!(err.contains(&format!("{}: field `{field}`: ", file.display())), "{name}: names the file and {field}: {err}");
-        assert!(err.contains(says), "{name}: says {says:?}: {err}");
-    }
     // A capacity past the device's buffer limit names the key.
     let o = tidal().args(["render", "fountain", "--set", "simulation.max_particles=100000000", "--frames", "1", "--progress", "none", "--out"]).arg(tmp.path()).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);

@@ -12,17 +12,10 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
-
 use common::ctx;
 use tidal::gpu::readback::read_buffer;
 use tidal::scene::Scene;
 use tidal::sim::{SimSetup, Simulation};
-
-fn fixtures() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")
-}
 
 /// Every `tests/fixtures/moving_*.toml` is refused with exit code 2, naming the file, the field
 /// and what is wrong.
@@ -37,27 +30,7 @@ fn bad_moving_obstacles_are_refused_naming_file_and_field() {
         ("dynamic_density_range", "obstacle[0].density", "must be > 0"),
         ("density_static", "obstacle[0].density", "is only used by a dynamic obstacle"),
     ];
-    let mut found: Vec<String> = std::fs::read_dir(fixtures())
-        .unwrap()
-        .filter_map(|e| e.ok()?.file_name().into_string().ok())
-        .filter(|n| n.starts_with("moving_") && n.ends_with(".toml"))
-        .collect();
-    found.sort();
-    assert_eq!(found.len(), cases.len(), "every moving fixture is a case: {found:?}");
-    let tmp = tempfile::tempdir().unwrap();
-    for (name, field, says) in cases {
-        let file = fixtures().join(format!("moving_{name}.toml"));
-        let out = Command::new(env!("CARGO_BIN_EXE_tidal"))
-            .args(["render", &file.to_string_lossy(), "--progress", "none", "--frames", "1", "--out"])
-            .arg(tmp.path())
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
-        assert!(!err.contains("panicked"), "{name}: {err}");
-        assert!(err.contains(&format!("{}: field `{field}`: ", file.display())), "{name}: names the file and {field}: {err}");
-        assert!(err.contains(says), "{name}: says {says:?}: {err}");
-    }
+    common::assert_bad_fixtures("moving_", cases);
 }
 
 /// A small tank with a paddle moved by translation keyframes (and a static wall beside it), on

@@ -12,7 +12,7 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use common::ctx;
@@ -23,10 +23,6 @@ use tidal::gpu::timer::Recorder;
 use tidal::scene::Scene;
 use tidal::sim::obstacle::{Obstacles, Solid};
 use tidal::sim::{SimSetup, Simulation, Stage};
-
-fn fixtures() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")
-}
 
 /// Every `tests/fixtures/obstacle_*.toml` is refused with exit code 2, naming the file, the
 /// field and what is wrong, without a panic.
@@ -47,26 +43,7 @@ fn bad_obstacles_are_refused_naming_file_and_field() {
         ("missing_mesh_file", "obstacle[0].mesh", "meshes/no_such.obj: cannot read the mesh file"),
         ("thin", "obstacle[0]", "gets no boundary particles at the lattice spacing 0.02 m"),
     ];
-    let found: Vec<String> = std::fs::read_dir(fixtures())
-        .unwrap()
-        .filter_map(|e| e.ok()?.file_name().into_string().ok())
-        .filter(|n| n.starts_with("obstacle_") && n.ends_with(".toml"))
-        .collect();
-    assert_eq!(found.len(), cases.len(), "every obstacle fixture is a case: {found:?}");
-    let tmp = tempfile::tempdir().unwrap();
-    for (name, field, says) in cases {
-        let file = fixtures().join(format!("obstacle_{name}.toml"));
-        let out = Command::new(env!("CARGO_BIN_EXE_tidal"))
-            .args(["render", &file.to_string_lossy(), "--progress", "none", "--frames", "1", "--out"])
-            .arg(tmp.path())
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
-        assert!(!err.contains("panicked"), "{name}: {err}");
-        assert!(err.contains(&format!("{}: field `{field}`: ", file.display())), "{name}: names the file and {field}: {err}");
-        assert!(err.contains(says), "{name}: says {says:?}: {err}");
-    }
+    common::assert_bad_fixtures("obstacle_", cases);
 }
 
 /// A 0.2 x 0.1 x 0.2 m block (500 particles, spacing 2 cm) released above a sphere of radius

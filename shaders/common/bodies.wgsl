@@ -3,6 +3,8 @@
 // substep's start and velocities over the substep, moved by a sine, by keyframes, or by the
 // fluid (dynamic, sim/rigid).
 
+#import common/solid
+
 // Twin of `BodyGpu` in src/gpu/types.rs (layout checked by tests/shaders.rs).
 struct Body {
     x: vec4<f32>,
@@ -37,23 +39,6 @@ struct BodyCfg {
     friction: f32,
     _pad1: f32,
     _pad2: f32,
-}
-
-// The layout of `Solid` (common/solids), written by the stages that move solids.
-struct MovingSolid {
-    m0: vec4<f32>,
-    m1: vec4<f32>,
-    m2: vec4<f32>,
-    trans: vec4<f32>,
-    dims: vec4<f32>,
-    grid_origin: vec4<f32>,
-    grid: vec4<u32>,
-    kind: u32,
-    moving: u32,
-    _pad1: u32,
-    _pad2: u32,
-    vel: vec4<f32>,
-    omega: vec4<f32>,
 }
 
 const MODE_SINE: u32 = 1u;

@@ -2,22 +2,7 @@
 // the same operations in the same order): one Solid per obstacle (kind 0 = none, so the buffer
 // is never empty), mesh grids' signed distances packed in solid_sdf (src/sim/obstacle.rs).
 
-// Twin of `SolidGpu` in src/gpu/types.rs (layout checked by tests/shaders.rs).
-struct Solid {
-    m0: vec4<f32>,
-    m1: vec4<f32>,
-    m2: vec4<f32>,
-    trans: vec4<f32>,
-    dims: vec4<f32>,
-    grid_origin: vec4<f32>,
-    grid: vec4<u32>,
-    kind: u32,
-    moving: u32,
-    _pad1: u32,
-    _pad2: u32,
-    vel: vec4<f32>,
-    omega: vec4<f32>,
-}
+#import common/solid
 
 const KIND_NONE: u32 = 0u;
 const KIND_BOX: u32 = 1u;

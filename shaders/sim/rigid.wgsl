@@ -15,7 +15,7 @@ const RIGID_WG: u32 = 64u;
 
 @group(0) @binding(1) var<uniform> body_cfg: BodyCfg;
 @group(0) @binding(3) var<storage, read_write> bodies: array<Body>;
-@group(0) @binding(4) var<storage, read_write> solids: array<MovingSolid>;
+@group(0) @binding(4) var<storage, read_write> solids: array<Solid>;
 @group(0) @binding(5) var<storage, read> bnd_world: array<vec4<f32>>;
 @group(0) @binding(6) var<storage, read> pos_s: array<vec4<f32>>;
 @group(0) @binding(7) var<storage, read> kappa: array<f32>;

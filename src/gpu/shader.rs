@@ -35,6 +35,7 @@ pub const FILES: &[ShaderFile] = shader_files![
     "common/cubic",
     "common/dfsph",
     "common/dfsph_solve",
+    "common/solid",
     "common/solids",
     "common/obstacle_layer",
     "common/bodies",

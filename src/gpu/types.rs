@@ -300,8 +300,8 @@ gpu_struct! {
 const _: () = assert!(std::mem::size_of::<DfsphStats>() == 32);
 
 gpu_struct! {
-    /// One static obstacle for the projection in integrate (`sim::obstacle::Solids`).
-    pub struct SolidGpu: "Solid" in "common/solids" {
+    /// One obstacle for the projection in integrate (`sim::obstacle::Solids`), moved by sim/motion and sim/rigid.
+    pub struct SolidGpu: "Solid" in "common/solid" {
         /// Rows of the world-to-local rotation (w unused): `p_k = m_k . (x - trans)`.
         pub m0: [f32; 4],
         pub m1: [f32; 4],

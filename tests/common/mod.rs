@@ -216,3 +216,30 @@ pub fn box_params(min: [f32; 3], max: [f32; 3], spacing: f32, ratio: f32, walls:
         ..bytemuck::Zeroable::zeroed()
     }
 }
+
+/// Every `tests/fixtures/<prefix>*.toml` is one of `cases` (name after the prefix, the field the
+/// error names, what it says), and `tidal render` refuses each with exit code 2, naming the file
+/// and the field, without a panic.
+pub fn assert_bad_fixtures(prefix: &str, cases: &[(&str, &str, &str)]) {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures");
+    let found: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .filter(|n| n.starts_with(prefix) && n.ends_with(".toml"))
+        .collect();
+    assert_eq!(found.len(), cases.len(), "every {prefix}*.toml fixture is a case: {found:?}");
+    let tmp = tempfile::tempdir().unwrap();
+    for (name, field, says) in cases {
+        let file = dir.join(format!("{prefix}{name}.toml"));
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_tidal"))
+            .args(["render", &file.to_string_lossy(), "--progress", "none", "--frames", "1", "--out"])
+            .arg(tmp.path())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        assert!(!err.contains("panicked"), "{name}: {err}");
+        assert!(err.contains(&format!("{}: field `{field}`: ", file.display())), "{name}: names the file and {field}: {err}");
+        assert!(err.contains(says), "{name}: says {says:?}: {err}");
+    }
+}

@@ -23,17 +23,23 @@ struct Placed {
     q: vec4<f32>,
 }
 
+// The last key at or before time t (the first key before it).
+fn key_at(b: Body, t: f32) -> u32 {
+    var k = b.info.y;
+    for (var j = 1u; j < b.info.z; j++) {
+        if (body_keys[b.info.y + j].t.x <= t) {
+            k = b.info.y + j;
+        }
+    }
+    return k;
+}
+
 // The keyframed pose at time t (s): held before the first and after the last key, else the
 // translation interpolated linearly and the rotation by slerp (rot(u seg) q_k).
 fn key_pose(b: Body, t: f32) -> Placed {
     let first = b.info.y;
     let count = b.info.z;
-    var k = first;
-    for (var j = 1u; j < count; j++) {
-        if (body_keys[first + j].t.x <= t) {
-            k = first + j;
-        }
-    }
+    let k = key_at(b, t);
     let a = body_keys[k];
     if (t <= a.t.x || k + 1u >= first + count) {
         return Placed(a.x.xyz, a.q);
@@ -49,12 +55,7 @@ fn key_pose(b: Body, t: f32) -> Placed {
 fn key_velocity(b: Body, t: f32) -> Mat {
     let first = b.info.y;
     let count = b.info.z;
-    var k = first;
-    for (var j = 1u; j < count; j++) {
-        if (body_keys[first + j].t.x <= t) {
-            k = first + j;
-        }
-    }
+    let k = key_at(b, t);
     let a = body_keys[k];
     if (t < a.t.x || k + 1u >= first + count) {
         return Mat(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));

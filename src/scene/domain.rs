@@ -30,7 +30,8 @@ pub const MAX_TANK_ACCELERATION: f64 = 9.81e3;
 /// The domain box's own motion: a translation `amplitude sin(2 pi t / period + phase)` along
 /// `axis`. The fluid is simulated in the box's frame, where the walls rest and the motion is
 /// the inertial acceleration `-x''(t)` added to gravity (exact for a translating box); the
-/// renderer draws the box and the water displaced by `x(t)`.
+/// renderer draws the box and the water displaced by `x(t)`. A moving obstacle's
+/// `[obstacle.motion]` is the same oscillation (`scene::ObstacleMotion`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TankMotion {
@@ -46,7 +47,8 @@ pub struct TankMotion {
 }
 
 impl TankMotion {
-    fn unit_axis(&self) -> [f64; 3] {
+    /// The unit axis (f64).
+    pub fn unit_axis(&self) -> [f64; 3] {
         let a = self.axis.map(f64::from);
         let n = super::check::norm(a);
         a.map(|c| c / n)

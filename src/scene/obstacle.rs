@@ -107,39 +107,9 @@ pub struct Obstacle {
 }
 
 /// `[obstacle.motion]`: the translation oscillates as `amplitude sin(2 pi t / period + phase)`
-/// along `axis` about `translation` (a piston wave maker).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ObstacleMotion {
-    /// Direction of the motion (normalised).
-    pub axis: [f32; 3],
-    /// Peak displacement, m.
-    pub amplitude: f32,
-    /// Period, s.
-    pub period: f32,
-    /// Phase at t = 0, degrees (0: at `translation`, moving at its peak speed along `axis`).
-    #[serde(default)]
-    pub phase_deg: f32,
-}
-
-impl ObstacleMotion {
-    /// The unit axis (f64).
-    pub fn unit_axis(&self) -> [f64; 3] {
-        let a = self.axis.map(f64::from);
-        let n = super::check::norm(a);
-        a.map(|c| c / n)
-    }
-
-    /// Angular frequency, rad/s.
-    pub fn omega(&self) -> f64 {
-        std::f64::consts::TAU / f64::from(self.period)
-    }
-
-    /// The phase at time `t` (s), in [0, 2 pi).
-    pub fn phase(&self, t: f64) -> f64 {
-        (f64::from(self.phase_deg).to_radians() + self.omega() * t).rem_euclid(std::f64::consts::TAU)
-    }
-}
+/// along `axis` about `translation` (a piston wave maker); the same keys and formula as the
+/// tank's `[domain.motion]` (phase 0: at `translation`, moving at its peak speed along `axis`).
+pub type ObstacleMotion = super::domain::TankMotion;
 
 /// `[[obstacle.keyframe]]`: the pose at `time`; between keys the translation is interpolated
 /// linearly and the rotation by slerp; held before the first and after the last.

@@ -132,6 +132,12 @@ pub(crate) enum DepthSrc {
 }
 
 fn texture(ctx: &GpuContext, label: &str, w: u32, h: u32, format: wgpu::TextureFormat) -> wgpu::Texture {
+    texture_with(ctx, label, w, h, format, wgpu::TextureUsages::STORAGE_BINDING)
+}
+
+/// A 2D image that can also be sampled and copied out, with the extra `usage` (storage for the
+/// compute passes, render attachment for the obstacles).
+pub(crate) fn texture_with(ctx: &GpuContext, label: &str, w: u32, h: u32, format: wgpu::TextureFormat, usage: wgpu::TextureUsages) -> wgpu::Texture {
     ctx.device.create_texture(&wgpu::TextureDescriptor {
         label: Some(label),
         size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
@@ -139,7 +145,7 @@ fn texture(ctx: &GpuContext, label: &str, w: u32, h: u32, format: wgpu::TextureF
         sample_count: 1,
         dimension: wgpu::TextureDimension::D2,
         format,
-        usage: wgpu::TextureUsages::STORAGE_BINDING | wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_SRC,
+        usage: usage | wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_SRC,
         view_formats: &[],
     })
 }

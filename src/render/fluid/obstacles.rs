@@ -24,16 +24,7 @@ const ZBUFFER_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 pub const SEGMENTS: u32 = 48;
 
 fn target(ctx: &GpuContext, label: &str, w: u32, h: u32, format: wgpu::TextureFormat) -> Target {
-    let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
-        label: Some(label),
-        size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
-        mip_level_count: 1,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D2,
-        format,
-        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_SRC,
-        view_formats: &[],
-    });
+    let texture = super::texture_with(ctx, label, w, h, format, wgpu::TextureUsages::RENDER_ATTACHMENT);
     let view = texture.create_view(&Default::default());
     Target { texture, view }
 }

@@ -171,21 +171,10 @@ impl<'c, 't> Recorder<'c, 't> {
                 let mut pass = self.enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(stage), timestamp_writes });
                 f(&mut pass);
             }
-            Mode::Wall(_) => {
-                if self.dirty {
-                    self.flush()?;
-                }
-                let t0 = Instant::now();
-                {
-                    let mut pass = self.enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(stage), timestamp_writes: None });
-                    f(&mut pass);
-                }
-                self.flush()?;
-                let ms = t0.elapsed().as_secs_f64() * 1e3;
-                if let Mode::Wall(t) = &mut self.mode {
-                    t.add(stage, ms, Clock::Wall);
-                }
-            }
+            Mode::Wall(_) => self.wall_timed(stage, |enc| {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(stage), timestamp_writes: None });
+                f(&mut pass);
+            })?,
         }
         self.dirty = true;
         Ok(())
@@ -208,20 +197,25 @@ impl<'c, 't> Recorder<'c, 't> {
                 });
                 f(&mut self.enc, writes);
             }
-            Mode::Wall(_) => {
-                if self.dirty {
-                    self.flush()?;
-                }
-                let t0 = Instant::now();
-                f(&mut self.enc, None);
-                self.flush()?;
-                let ms = t0.elapsed().as_secs_f64() * 1e3;
-                if let Mode::Wall(t) = &mut self.mode {
-                    t.add(stage, ms, Clock::Wall);
-                }
-            }
+            Mode::Wall(_) => self.wall_timed(stage, |enc| f(enc, None))?,
         }
         self.dirty = true;
+        Ok(())
+    }
+
+    /// Wall-clock timing of one pass (adapters whose timestamps are not trusted): the work
+    /// recorded before is submitted and waited for first, then `f`'s pass alone.
+    fn wall_timed(&mut self, stage: &'static str, f: impl FnOnce(&mut wgpu::CommandEncoder)) -> Result<()> {
+        if self.dirty {
+            self.flush()?;
+        }
+        let t0 = Instant::now();
+        f(&mut self.enc);
+        self.flush()?;
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        if let Mode::Wall(t) = &mut self.mode {
+            t.add(stage, ms, Clock::Wall);
+        }
         Ok(())
     }
 

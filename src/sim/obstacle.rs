@@ -610,6 +610,8 @@ pub struct Obstacles {
     /// Fluid particles removed at setup because they were inside or within `s / 2` of a solid.
     pub removed: u64,
     pub packed: Solids,
+    /// Per solid: sampled on its own lattice (a moving box, `candidates`); set before `sample`.
+    pub fitted: Vec<bool>,
 }
 
 impl Obstacles {
@@ -667,7 +669,7 @@ impl Obstacles {
             }
             packed.list.push(e);
         }
-        Obstacles { solids, grids, boundary_counts: Vec::new(), removed: 0, packed }
+        Obstacles { solids, grids, boundary_counts: Vec::new(), removed: 0, packed, fitted: Vec::new() }
     }
 
     /// Signed distance of solid `k` at `x`, m: analytic, or the grid's trilinear value (the
@@ -708,8 +710,27 @@ impl Obstacles {
     }
 
     /// Lattice points in solid `k`'s bounds (grid nodes for a mesh), y outermost, then z, then x.
+    /// A moving box (`fitted`) gets its own lattice instead: spacing s in its local frame,
+    /// round(size / s) points per axis centred on it, so its outermost layer lies s / 2 inside
+    /// every face (exactly when the size is a multiple of s) and the fluid, held about s from
+    /// that layer, meets the box at its faces. (The global lattice can put a face on a node,
+    /// which makes the box behave up to s larger: a floating box's buoyancy then acts on a
+    /// bottom s / 2 too deep.) Static solids keep the fluid's lattice, which the fluid starts on.
     fn candidates(&self, k: usize, lo: Vec3, _hi: Vec3, s: f32, _h: f32) -> Vec<Vec3> {
         let mut v = Vec::new();
+        if let (SolidKind::Box { half }, true) = (&self.solids[k].kind, self.fitted.get(k).copied().unwrap_or(false)) {
+            let so = &self.solids[k];
+            let n: Vec<i64> = (0..3).map(|a| ((2.0 * half[a] / s).round() as i64).max(1)).collect();
+            let c = |a: usize, j: i64| ((j as f64 - (n[a] - 1) as f64 * 0.5) * f64::from(s)) as f32;
+            for j in 0..n[1] {
+                for kz in 0..n[2] {
+                    for i in 0..n[0] {
+                        v.push(so.rot * Vec3::new(c(0, i), c(1, j), c(2, kz)) + so.trans);
+                    }
+                }
+            }
+            return v;
+        }
         if let Some(g) = &self.grids[k] {
             for j in 0..g.dims[1] {
                 for kz in 0..g.dims[2] {

@@ -794,3 +794,30 @@ fn lock_is_exclusive_and_names_the_holder() {
     drop(again);
     assert!(!path.exists());
 }
+
+/// `--resume` after a frame was deleted from the frames folder (its manifest still counts it):
+/// the run continues from the newest checkpoint before the hole, rewriting the missing frame
+/// and those after it byte for byte as a clean run wrote them, instead of trusting the
+/// manifest and leaving the hole.
+#[test]
+fn resume_fills_a_frame_deleted_since_the_run() {
+    let out = tempfile::tempdir().unwrap();
+    let args = ["render", "tiny", "--size", "32x32", "--frames", "8", "--set", "output.fps=120", "--set", "simulation.solver=\"wcsph\"",
+        "--progress", "plain", "--checkpoint-every", "2", "--keep-checkpoints", "--out"];
+    let run = |extra: &[&str]| {
+        let o = Command::new(env!("CARGO_BIN_EXE_tidal")).args(args).arg(out.path()).args(extra).output().unwrap();
+        let text = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+        assert!(o.status.success(), "{text}");
+        text
+    };
+    run(&[]);
+    let frames = out.path().join("tiny/normals");
+    let clean: Vec<Vec<u8>> = (0..8).map(|f| fs::read(frames.join(format!("frame_{f:05}.png"))).unwrap()).collect();
+    fs::remove_file(frames.join("frame_00005.png")).unwrap();
+    let text = run(&["--resume"]);
+    assert!(text.contains("resuming at frame 4"), "the resume starts before the missing frame 5:\n{text}");
+    for (f, want) in clean.iter().enumerate() {
+        let got = fs::read(frames.join(format!("frame_{f:05}.png"))).unwrap_or_else(|e| panic!("frame {f} after the resume: {e}"));
+        assert!(&got == want, "frame {f} differs from the clean run's");
+    }
+}

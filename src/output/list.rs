@@ -244,10 +244,14 @@ impl Outputs {
         !self.folders.is_empty()
     }
 
-    /// Frames `0..` this are on disk whole in every folder, as the manifests found when the
-    /// list was built say (an earlier run of the scene): where a resume may start at the latest.
+    /// Frames `0..` this are on disk in every folder: the range the manifests found when the list
+    /// was built record (an earlier run of the scene), cut at the first frame file missing from
+    /// the folder (deleted since): where a resume may start at the latest.
     pub fn resume_limit(&self) -> u32 {
-        let covered = |f: &Folder| f.previous.as_ref().filter(|m| m.frames.first == 0).map_or(0, |m| m.frames.next_frame);
+        let covered = |f: &Folder| {
+            let recorded = f.previous.as_ref().filter(|m| m.frames.first == 0).map_or(0, |m| m.frames.next_frame);
+            on_disk(&f.dir, f.kind, recorded)
+        };
         self.folders.iter().map(covered).min().unwrap_or(0)
     }
 
@@ -321,14 +325,30 @@ impl Outputs {
     }
 }
 
-/// Frame files outside the manifest's range left in `dir` by an earlier, longer run of the same
-/// scene: named in the summary so a shorter re-run is not mistaken for a complete clip.
-fn stale_frames_note(dir: &Path, kind: Kind, m: &Manifest) -> Option<String> {
-    let files: &[FrameFile] = match kind {
+/// The frame files each folder kind may hold.
+fn frame_files(kind: Kind) -> &'static [FrameFile] {
+    match kind {
         Kind::Frames => &[FrameFile::Png],
         Kind::Particles => &[FrameFile::Ply, FrameFile::Vtk],
         Kind::Mesh => &[FrameFile::Obj, FrameFile::Ply, FrameFile::Vtk],
-    };
+    }
+}
+
+/// The first frame below `recorded` whose PNG is missing from a frames folder (`recorded` if
+/// none is). Particle and mesh caches follow their own schedule (`export_every`), so gaps there
+/// are expected; their manifests' range is taken as it is.
+fn on_disk(dir: &Path, kind: Kind, recorded: u32) -> u32 {
+    if kind != Kind::Frames {
+        return recorded;
+    }
+    let have: std::collections::BTreeSet<u32> = frames_in(dir, FrameFile::Png).map(|v| v.into_iter().map(|(n, _)| n).collect()).unwrap_or_default();
+    (0..recorded).find(|n| !have.contains(n)).unwrap_or(recorded)
+}
+
+/// Frame files outside the manifest's range left in `dir` by an earlier, longer run of the same
+/// scene: named in the summary so a shorter re-run is not mistaken for a complete clip.
+fn stale_frames_note(dir: &Path, kind: Kind, m: &Manifest) -> Option<String> {
+    let files = frame_files(kind);
     let next = m.frames.next_frame;
     let mut stale = Vec::new();
     for &file in files {

@@ -39,18 +39,27 @@ fn solid(ctx: &tidal::gpu::GpuContext, sim: &Simulation) -> SolidGpu {
     read_buffer::<SolidGpu>(ctx, &sim.buffers.solids, 1).unwrap()[0]
 }
 
-/// Known failure, ignored: the box floats with 0.28 of its height submerged, not 0.5 (a cube of
-/// the same density: 0.34). The DFSPH kappa field this coupling integrates is not hydrostatic at
-/// the free surface: in a pool without a body the top layer's pressure (rho0 kappa) is about
-/// 350 Pa, not 0, and its gradient 1.24 rho0 g; that surface offset pushes on a floating body's
-/// bottom with nothing pushing down on its dry top. Run with `--ignored` (about 7 minutes on the
-/// CPU twin).
+/// Known failure, ignored: the box floats with 0.41 of its height submerged, not 0.5. (It was
+/// 0.28 while bodies were sampled on the fluid's global lattice, which put this box's top and
+/// bottom faces on lattice nodes and made it act one spacing taller; moving boxes now get their
+/// own lattice, `obstacle::Obstacles::candidates`.) What is left, measured with the same box held
+/// still at three depths in the same pool (the boundary force over the last 0.3 s of 1.5 s): the
+/// lift exceeds rho0 g V_submerged by a constant 0.45 to 0.51 spacings of depth times the
+/// footprint, whatever the depth. The bottom's interior (its boundary particles more than h from
+/// the sides) carries within 0.16 spacings of rho0 g d; the excess acts at the bottom edges. The
+/// DFSPH kappa field there is not the hydrostatic pressure: in the open water rho0 kappa is 450 to
+/// 700 Pa above rho0 g d in every layer below the top one (likely because the top layer carries
+/// none and sits closer to the second, which then carries its weight through a weaker kernel
+/// gradient), and where the kernel reaches round the bottom edge the Akinci reaction carries that offset onto
+/// the sides' lowest layers, pushing up. Neither mirroring the pressure onto the boundary in
+/// full (2 k_i: 1.28 spacings) nor extrapolating a pressure onto the top layer changed it. Run
+/// with `--ignored` (about 7 minutes on the CPU twin; 5.5 in release).
 ///
 /// A floating cube of density 500 is unstable upright (negative metacentric height: it rolls onto
 /// an edge), so the floating box is a flat one: 0.25 x 0.125 x 0.25 m in a 0.6 m pool (metacentric
 /// height +5 cm), starting with its centre at the water's top.
 #[test]
-#[ignore = "known: floats at 0.28 of its height, the DFSPH free-surface pressure offset (see the comment)"]
+#[ignore = "known: floats at 0.41 of its height, the lift at the bottom edges (see the comment)"]
 fn a_box_of_density_500_floats_half_submerged() {
     let ctx = ctx();
     let text = "name = \"float\"\n[domain]\nmin = [0, 0, 0]\nmax = [0.6, 0.6, 0.6]\n\

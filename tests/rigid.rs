@@ -62,11 +62,17 @@ fn solid(ctx: &tidal::gpu::GpuContext, sim: &Simulation) -> SolidGpu {
 #[ignore = "known: floats at 0.41 of its height, the lift at the bottom edges (see the comment)"]
 fn a_box_of_density_500_floats_half_submerged() {
     let ctx = ctx();
-    let text = "name = \"float\"\n[domain]\nmin = [0, 0, 0]\nmax = [0.6, 0.6, 0.6]\n\
-                [[fluid]]\nmin = [0, 0, 0]\nmax = [0.6, 0.25, 0.6]\n\
-                [[obstacle]]\nshape = \"box\"\nsize = [0.25, 0.125, 0.25]\ntranslation = [0.3, 0.25, 0.3]\ndynamic = true\ndensity = 500\n\
-                [simulation]\nspacing = 0.025\nbackend = \"cpu\"\n[output]\nfps = 20\n";
-    let scene = Scene::from_toml_str(text, "test", &[]).expect("scene");
+    // A resolution study on a GPU machine: FLOAT_SPACING (m, default 0.025), FLOAT_BACKEND
+    // (default cpu).
+    let spacing = std::env::var("FLOAT_SPACING").unwrap_or_else(|_| "0.025".into());
+    let backend = std::env::var("FLOAT_BACKEND").unwrap_or_else(|_| "cpu".into());
+    let text = format!(
+        "name = \"float\"\n[domain]\nmin = [0, 0, 0]\nmax = [0.6, 0.6, 0.6]\n\
+         [[fluid]]\nmin = [0, 0, 0]\nmax = [0.6, 0.25, 0.6]\n\
+         [[obstacle]]\nshape = \"box\"\nsize = [0.25, 0.125, 0.25]\ntranslation = [0.3, 0.25, 0.3]\ndynamic = true\ndensity = 500\n\
+         [simulation]\nspacing = {spacing}\nbackend = \"{backend}\"\n[output]\nfps = 20\n"
+    );
+    let scene = Scene::from_toml_str(&text, "test", &[]).expect("scene");
     let setup = SimSetup::from_scene(&scene, ctx.max_binding()).unwrap();
     let p = setup.params;
     let (l, area, side) = (0.125f32, 0.36f32, 0.25f32);
@@ -87,7 +93,7 @@ fn a_box_of_density_500_floats_half_submerged() {
         assert!(s.m1[1] > 0.99, "frame {f}: the box tipped: {:?}", s.m1);
     }
     let mean = fractions.iter().sum::<f32>() / fractions.len() as f32;
-    eprintln!("hydrostatic level {level} m; submerged fraction {mean}");
+    eprintln!("spacing {spacing} m, {backend}, {} particles: hydrostatic level {level} m; submerged fraction {mean}", p.num_particles);
     assert!((mean - 0.5).abs() <= 0.05, "submerged fraction {mean}, want 0.5 +- 0.05");
 }
 

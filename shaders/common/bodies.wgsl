@@ -1,6 +1,6 @@
 // Moving obstacles (src/sim/motion.rs; twin src/cpu/motion.rs, the same operations in the same
 // order): each is a body with a pose (position of its local origin, unit quaternion) at the
-// substep's start and velocities over the substep, moved by a sine, by keyframes, or by the
+// substep's start and velocities over the substep, moved by a sine, a hinge's sine, keyframes, or by the
 // fluid (dynamic, sim/rigid).
 
 #import common/solid
@@ -17,6 +17,7 @@ struct Body {
     clock: vec4<f32>,
     inv_mass: vec4<f32>,
     half: vec4<f32>,
+    pivot: vec4<f32>,
     info: vec4<u32>,
     range: vec4<u32>,
 }
@@ -44,6 +45,7 @@ struct BodyCfg {
 const MODE_SINE: u32 = 1u;
 const MODE_KEYS: u32 = 2u;
 const MODE_DYNAMIC: u32 = 3u;
+const MODE_HINGE: u32 = 4u;
 const NO_BODY: u32 = 0xffffffffu;
 
 fn quat_mul(a: vec4<f32>, b: vec4<f32>) -> vec4<f32> {

@@ -72,6 +72,14 @@ fn pose_at(b: Body, tau: f32) -> Placed {
         let s = sin(b.clock.y + b.sine.w * tau);
         return Placed(vec3<f32>(b.x0.x + b.sine.x * s, b.x0.y + b.sine.y * s, b.x0.z + b.sine.z * s), b.q0);
     }
+    if (b.info.x == MODE_HINGE) {
+        // Turned by the angle vector sine * s about the hinge line through the pivot.
+        let s = sin(b.clock.y + b.sine.w * tau);
+        let qr = quat_from_vec(vec3<f32>(b.sine.x * s, b.sine.y * s, b.sine.z * s));
+        let d = vec3<f32>(b.x0.x - b.pivot.x, b.x0.y - b.pivot.y, b.x0.z - b.pivot.z);
+        let r = mat_mul(quat_mat(qr), d);
+        return Placed(vec3<f32>(b.pivot.x + r.x, b.pivot.y + r.y, b.pivot.z + r.z), quat_normalize(quat_mul(qr, b.q0)));
+    }
     return key_pose(b, b.clock.x + tau);
 }
 
@@ -99,6 +107,12 @@ fn pose(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid
     if (b.info.x == MODE_SINE) {
         let c = b.sine.w * cos(b.clock.y + b.sine.w * tm);
         v = vec3<f32>(b.sine.x * c, b.sine.y * c, b.sine.z * c);
+    } else if (b.info.x == MODE_HINGE) {
+        // w = the angle vector's rate; the origin's velocity w x (x_mid - pivot).
+        let c = b.sine.w * cos(b.clock.y + b.sine.w * tm);
+        w = vec3<f32>(b.sine.x * c, b.sine.y * c, b.sine.z * c);
+        let pm = pose_at(b, tm);
+        v = cross3(w, vec3<f32>(pm.x.x - b.pivot.x, pm.x.y - b.pivot.y, pm.x.z - b.pivot.z));
     } else {
         let kv = key_velocity(b, b.clock.x + tm);
         v = kv.c0;

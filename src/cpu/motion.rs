@@ -2,7 +2,7 @@
 //! each kinematic body's pose at the substep's start and velocity at its middle, its solid's
 //! pose at the substep's end, the boundary particles placed at their body's pose, and the
 //! boundary binned again (`Boundary::moving`). `sin` and `cos` are the platform's on each side,
-//! so a sine motion or a rotating keyframe agrees to rounding; translation keyframes and dynamic
+//! so a sine motion, a hinge or a rotating keyframe agrees to rounding; translation keyframes and dynamic
 //! bodies are bit-identical.
 
 use crate::cpu::dfsph::Boundary;
@@ -13,6 +13,7 @@ use crate::sim::obstacle::Solids;
 pub const MODE_SINE: u32 = 1;
 pub const MODE_KEYS: u32 = 2;
 pub const MODE_DYNAMIC: u32 = 3;
+pub const MODE_HINGE: u32 = 4;
 /// `bnd_owner` of a boundary particle that belongs to no body.
 pub const NO_BODY: u32 = u32::MAX;
 
@@ -135,6 +136,13 @@ pub fn pose_at(keys: &[BodyKeyGpu], b: &BodyGpu, tau: f32) -> (V, Q) {
         let s = (b.clock[1] + b.sine[3] * tau).sin();
         return ([b.x0[0] + b.sine[0] * s, b.x0[1] + b.sine[1] * s, b.x0[2] + b.sine[2] * s], b.q0);
     }
+    if b.info[0] == MODE_HINGE {
+        let s = (b.clock[1] + b.sine[3] * tau).sin();
+        let qr = quat_from_vec([b.sine[0] * s, b.sine[1] * s, b.sine[2] * s]);
+        let d = [b.x0[0] - b.pivot[0], b.x0[1] - b.pivot[1], b.x0[2] - b.pivot[2]];
+        let r = mat_mul(&quat_mat(qr), d);
+        return ([b.pivot[0] + r[0], b.pivot[1] + r[1], b.pivot[2] + r[2]], quat_normalize(quat_mul(qr, b.q0)));
+    }
     key_pose(keys, b, b.clock[0] + tau)
 }
 
@@ -175,6 +183,11 @@ impl Bodies {
             let (v, w) = if b.info[0] == MODE_SINE {
                 let c = b.sine[3] * (b.clock[1] + b.sine[3] * tm).cos();
                 ([b.sine[0] * c, b.sine[1] * c, b.sine[2] * c], [0.0; 3])
+            } else if b.info[0] == MODE_HINGE {
+                let c = b.sine[3] * (b.clock[1] + b.sine[3] * tm).cos();
+                let w = [b.sine[0] * c, b.sine[1] * c, b.sine[2] * c];
+                let (pm, _) = pose_at(&self.keys, b, tm);
+                (cross3(w, [pm[0] - b.pivot[0], pm[1] - b.pivot[1], pm[2] - b.pivot[2]]), w)
             } else {
                 key_velocity(&self.keys, b, b.clock[0] + tm)
             };

@@ -341,7 +341,7 @@ gpu_struct! {
         /// Rest pose: translation (m) and orientation (the sine motion oscillates about it).
         pub x0: [f32; 4],
         pub q0: [f32; 4],
-        /// Sine motion: amplitude times the unit axis (m), w the angular frequency (rad/s).
+        /// Sine motion: amplitude times the unit axis (m; a hinge's: rad), w the angular frequency (rad/s).
         pub sine: [f32; 4],
         /// x: the frame's start time (s); y: the sine's phase at the frame's start (rad); zw unused.
         pub clock: [f32; 4],
@@ -349,13 +349,15 @@ gpu_struct! {
         pub inv_mass: [f32; 4],
         /// Dynamic: box half extents (m) or sphere/cylinder (radius, half height, radius); w unused.
         pub half: [f32; 4],
+        /// Hinge motion: a point of the hinge line (m); w unused.
+        pub pivot: [f32; 4],
         /// `MODE_*` (sim::motion), first keyframe, keyframe count, solid index.
         pub info: [u32; 4],
         /// The body's boundary particles `[start, end)` in the unsorted boundary list; the shape kind; unused.
         pub range: [u32; 4],
     }
 }
-const _: () = assert!(std::mem::size_of::<BodyGpu>() == 192);
+const _: () = assert!(std::mem::size_of::<BodyGpu>() == 208);
 
 gpu_struct! {
     /// One keyframe of a moving obstacle, and the segment to the next (`sim::motion`).

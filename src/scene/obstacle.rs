@@ -95,6 +95,9 @@ pub struct Obstacle {
     /// Kinematic motion: a sine oscillation of the translation (`[obstacle.motion]`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub motion: Option<ObstacleMotion>,
+    /// Kinematic motion: a sine rotation about a hinge axis (`[obstacle.hinge]`, a flap).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hinge: Option<ObstacleHinge>,
     /// Kinematic motion: keyframed translation and rotation (`[[obstacle.keyframe]]`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub keyframe: Vec<ObstacleKey>,
@@ -110,6 +113,33 @@ pub struct Obstacle {
 /// along `axis` about `translation` (a piston wave maker); the same keys and formula as the
 /// tank's `[domain.motion]` (phase 0: at `translation`, moving at its peak speed along `axis`).
 pub type ObstacleMotion = super::domain::TankMotion;
+
+/// `[obstacle.hinge]`: the obstacle rotates about the line through `pivot` along `axis` by the
+/// angle `amplitude_deg sin(2 pi t / period + phase)` from its rest pose (a flap wave maker;
+/// phase 0: at rest pose, turning at its peak rate, right-handed about `axis`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleHinge {
+    /// Direction of the hinge line (normalised).
+    pub axis: [f32; 3],
+    /// A point of the hinge line, m (default: the obstacle's `translation`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pivot: Option<[f32; 3]>,
+    /// Peak angle, degrees.
+    pub amplitude_deg: f32,
+    /// Period, s.
+    pub period: f32,
+    /// Phase at t = 0, degrees.
+    #[serde(default)]
+    pub phase_deg: f32,
+}
+
+impl ObstacleHinge {
+    /// Angular frequency, rad/s.
+    pub fn omega(&self) -> f64 {
+        std::f64::consts::TAU / f64::from(self.period)
+    }
+}
 
 /// `[[obstacle.keyframe]]`: the pose at `time`; between keys the translation is interpolated
 /// linearly and the rotation by slerp; held before the first and after the last.
@@ -190,7 +220,7 @@ impl Obstacle {
 
     /// Whether it moves (kinematic motion or a dynamic body).
     pub fn moves(&self) -> bool {
-        self.motion.is_some() || !self.keyframe.is_empty() || self.dynamic
+        self.motion.is_some() || self.hinge.is_some() || !self.keyframe.is_empty() || self.dynamic
     }
 
     /// Keyframe `k`'s translation (m) and rotation, the obstacle's own where the key omits them.
@@ -216,13 +246,22 @@ impl Obstacle {
         if i >= MAX_MOVING {
             return Err(c.err("shape", format!("{what} must be among the first {MAX_MOVING} obstacles (this is obstacle {i})")));
         }
-        if self.motion.is_some() && !self.keyframe.is_empty() {
-            return Err(c.err("motion", "give either `[obstacle.motion]` or `[[obstacle.keyframe]]`, not both"));
+        let kinematic: Vec<&str> = [("motion", self.motion.is_some()), ("hinge", self.hinge.is_some()), ("keyframe", !self.keyframe.is_empty())]
+            .into_iter()
+            .filter_map(|(k, on)| on.then_some(k))
+            .collect();
+        if kinematic.len() > 1 {
+            return Err(c.err(
+                kinematic[0],
+                format!(
+                    "`{}` and `{}` are given, not both: give one kinematic motion (`[obstacle.motion]`, `[obstacle.hinge]` or `[[obstacle.keyframe]]`)",
+                    kinematic[0], kinematic[1]
+                ),
+            ));
         }
         if self.dynamic {
-            if self.motion.is_some() || !self.keyframe.is_empty() {
-                let k = if self.motion.is_some() { "motion" } else { "keyframe" };
-                return Err(c.err(k, "a dynamic obstacle is moved by the fluid; it takes no kinematic motion (`motion` or `keyframe`)"));
+            if let Some(k) = kinematic.first() {
+                return Err(c.err(k, "a dynamic obstacle is moved by the fluid; it takes no kinematic motion (`motion`, `hinge` or `keyframe`)"));
             }
             let Some(d) = self.density else { return Err(c.err("density", "a dynamic obstacle requires `density` (kg/m^3)")) };
             c.positive("density", d)?;
@@ -246,6 +285,21 @@ impl Obstacle {
             }
             c.positive("period", m.period)?;
             c.range("phase_deg", m.phase_deg, -360.0, 360.0, false)?;
+        }
+        if let Some(hg) = &self.hinge {
+            let hp = format!("{prefix}.hinge");
+            let c = Section { prefix: &hp };
+            c.vec3("axis", hg.axis)?;
+            let n = super::check::norm(hg.axis.map(f64::from));
+            if n.is_nan() || n < 1e-6 {
+                return Err(c.err("axis", format!("{} has length {}; give a direction such as [0, 0, 1]", fmt3(hg.axis), super::check::fmt_approx(n))));
+            }
+            if let Some(p) = hg.pivot {
+                c.vec3("pivot", p)?;
+            }
+            c.range("amplitude_deg", hg.amplitude_deg, 0.0, 90.0, true)?;
+            c.positive("period", hg.period)?;
+            c.range("phase_deg", hg.phase_deg, -360.0, 360.0, false)?;
         }
         let mut last: Option<f32> = None;
         for (k, key) in self.keyframe.iter().enumerate() {

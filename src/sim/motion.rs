@@ -11,7 +11,7 @@
 use glam::{DQuat, Mat3, Quat};
 
 use super::buffers::{scan_buffers, Buffers, ScanBuffers};
-use crate::cpu::motion::{Bodies, MODE_DYNAMIC, MODE_KEYS, MODE_SINE, NO_BODY};
+use crate::cpu::motion::{Bodies, MODE_DYNAMIC, MODE_HINGE, MODE_KEYS, MODE_SINE, NO_BODY};
 use crate::error::Result;
 use crate::gpu::kernel::Chain;
 use crate::gpu::types::{BodyCfg, BodyGpu, BodyKeyGpu, SimParams};
@@ -71,6 +71,7 @@ pub fn build(scene: &Scene, obstacles: &Obstacles, boundary: &[[f32; 4]]) -> Opt
             clock: z,
             inv_mass: z,
             half: z,
+            pivot: z,
             info: [0, 0, 0, k as u32],
             range: [range.0 as u32, range.1 as u32, 0, 0],
         };
@@ -81,6 +82,15 @@ pub fn build(scene: &Scene, obstacles: &Obstacles, boundary: &[[f32; 4]]) -> Opt
             b.info[0] = MODE_SINE;
             b.sine = [(a[0] * amp) as f32, (a[1] * amp) as f32, (a[2] * amp) as f32, m.omega() as f32];
             ph = Some((f64::from(m.phase_deg).to_radians(), m.omega()));
+        } else if let Some(hg) = &o.hinge {
+            let a = hg.axis.map(f64::from);
+            let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+            let amp = f64::from(hg.amplitude_deg).to_radians() / n;
+            let pv = hg.pivot.unwrap_or(o.translation);
+            b.info[0] = MODE_HINGE;
+            b.sine = [(a[0] * amp) as f32, (a[1] * amp) as f32, (a[2] * amp) as f32, hg.omega() as f32];
+            b.pivot = [pv[0], pv[1], pv[2], 0.0];
+            ph = Some((f64::from(hg.phase_deg).to_radians(), hg.omega()));
         } else if !o.keyframe.is_empty() {
             b.info = [MODE_KEYS, keys.len() as u32, o.keyframe.len() as u32, k as u32];
             let poses: Vec<(glam::Vec3, DQuat)> = o

@@ -78,7 +78,7 @@ fn default_solver_passes_the_checks_that_hold() {
 }
 
 /// The "after 1 s every particle is slower than 2 cm/s" on the quick pool (8 x 20 x 8,
-/// s = 12.5 mm, H = 0.25 m). Not met: 0.077 m/s at 1 s on the CPU twin. The lattice start melts
+/// s = 12.5 mm, H = 0.25 m). Not met: 0.071 m/s at 1 s on the CPU twin. The lattice start melts
 /// into a denser disordered packing (the surface ends 3 % below H) and the released potential
 /// energy is still particle-scale motion at 1 s: the largest speed
 /// stays at 0.06 to 0.08 m/s from 0.6 s to 1 s (docs/physics.md, "The resting pool"; docs/validation.md).

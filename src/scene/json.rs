@@ -421,11 +421,14 @@ fn placed_box(lo: DVec3, hi: DVec3, q: DQuat, s: DVec3, t: DVec3) -> Option<(DVe
     aligned.then_some((a, b))
 }
 
+/// WCSPH's stiffness and exponent, and the stiffness's JSON path.
+type WcsphKeys = (f64, f64, String);
+
 /// The parts of Configuration that need the material (WCSPH's speed of sound) or are written late.
 struct Config {
     sim: Table,
     solver_wcsph: bool,
-    wcsph: Option<(f64, f64, String)>,
+    wcsph: Option<WcsphKeys>,
     /// The flat `density0` of older files.
     density0: Option<f64>,
 }
@@ -448,7 +451,36 @@ fn configuration(root: &mut Obj, t: &mut Table, cx: &mut Cx) -> Result<(Config, 
         cx.from("simulation.gravity", &c.key("gravitation"));
     }
 
-    // Time step: SPlisHSPlasH's CFL step is cflFactor * 0.4 * diameter / v_max, tidal's is
+    time_step(&mut c, &mut sim, cx)?;
+    camera(&mut c, t, cx)?;
+    output(&mut c, t, cx)?;
+    let (solver_wcsph, wcsph) = pressure_solver(&mut c, &mut sim, cx)?;
+    boundary_and_kernels(&mut c, solver_wcsph, cx)?;
+    let density0 = c.num("density0", cx)?;
+    c.finish(cx, |k| {
+        if let Some((_, why)) = CONFIG_UNUSED.iter().find(|(n, _)| *n == k) {
+            why
+        } else if SOLVER_NAMES.contains(&k) {
+            "the block of a pressure solver this scene does not select (simulationMethod)"
+        } else {
+            match k {
+                "stiffness" | "exponent" if !solver_wcsph => "a WCSPH setting; this scene runs DFSPH (simulationMethod 4)",
+                "velocityUpdateMethod" => "a PBF setting; tidal runs DFSPH or WCSPH",
+                "lambda" | "pressureClamping" => "an ICSPH setting; tidal runs DFSPH or WCSPH",
+                "minIterations" | "maxIterations" | "maxError" | "maxIterationsV" | "maxErrorV" | "enableDivergenceSolver" if solver_wcsph => {
+                    "a setting of the iterative solvers; WCSPH (simulationMethod 0) does not iterate"
+                }
+                _ => "",
+            }
+        }
+    });
+    Ok((Config { sim, solver_wcsph, wcsph, density0 }, r))
+}
+
+
+/// `Configuration`'s time step: fixed (`cflMethod` 0) or adaptive (1, 2) into `[simulation]`.
+fn time_step(c: &mut Obj, sim: &mut Table, cx: &mut Cx) -> Result<()> {
+    // SPlisHSPlasH's CFL step is cflFactor * 0.4 * diameter / v_max, tidal's is
     // cfl * spacing / v_max with spacing = diameter.
     let method_path = c.key("cflMethod");
     let method = c.int("cflMethod", cx)?.unwrap_or(1);
@@ -486,6 +518,11 @@ fn configuration(root: &mut Obj, t: &mut Table, cx: &mut Cx) -> Result<(Config, 
         m => return Err(cx.err(&method_path, format!("{m} is not a CFL method; allowed: 0 (fixed step), 1 (CFL), 2 (CFL and iterations)"))),
     }
 
+    Ok(())
+}
+
+/// `Configuration`'s camera keys into `[camera]`.
+fn camera(c: &mut Obj, t: &mut Table, cx: &mut Cx) -> Result<()> {
     if let Some(p) = c.vec3("cameraPosition", cx)? {
         let mut cam = t.get("camera").and_then(|v| v.as_table()).cloned().unwrap_or_default();
         cam.insert("position".into(), floats(p));
@@ -499,7 +536,11 @@ fn configuration(root: &mut Obj, t: &mut Table, cx: &mut Cx) -> Result<(Config, 
         cx.from("camera.target", &c.key("cameraLookat"));
     }
 
-    // Output: frames at dataExportFPS until stopAt.
+    Ok(())
+}
+
+/// `Configuration`'s output keys into `[output]`: frames at dataExportFPS until stopAt, the particle caches.
+fn output(c: &mut Obj, t: &mut Table, cx: &mut Cx) -> Result<()> {
     let mut out = Table::new();
     let fps_path = c.key("dataExportFPS");
     let fps = c.num("dataExportFPS", cx)?;
@@ -533,15 +574,23 @@ fn configuration(root: &mut Obj, t: &mut Table, cx: &mut Cx) -> Result<(Config, 
         t.insert("output".into(), Value::Table(out));
     }
 
-    // Pressure solver: a block named after the method (newer files) or flat keys (older ones).
+    Ok(())
+}
+
+/// SPlisHSPlasH's `simulationMethod` (as `simulationMethod` numbers them).
+const SOLVER_NAMES: [&str; 7] = ["WCSPH", "PCISPH", "PBF", "IISPH", "DFSPH", "Projective Fluids", "ICSPH"];
+
+/// `Configuration`'s pressure solver into `[simulation]`: a block named after the method (newer
+/// files) or flat keys (older ones). Returns whether it is WCSPH, and WCSPH's (stiffness, exponent,
+/// the stiffness's path).
+fn pressure_solver(c: &mut Obj, sim: &mut Table, cx: &mut Cx) -> Result<(bool, Option<WcsphKeys>)> {
     let sm_path = c.key("simulationMethod");
     let method = c.int("simulationMethod", cx)?.unwrap_or(4);
-    let names = ["WCSPH", "PCISPH", "PBF", "IISPH", "DFSPH", "Projective Fluids", "ICSPH"];
     let solver_wcsph = match method {
         0 => true,
         4 => false,
         m => {
-            let name = usize::try_from(m).ok().and_then(|i| names.get(i)).map(|n| format!(" ({n})")).unwrap_or_default();
+            let name = usize::try_from(m).ok().and_then(|i| SOLVER_NAMES.get(i)).map(|n| format!(" ({n})")).unwrap_or_default();
             return Err(cx.err(&sm_path, format!("{m}{name} is not supported; allowed: 0 (WCSPH), 4 (DFSPH)")));
         }
     };
@@ -561,14 +610,14 @@ fn configuration(root: &mut Obj, t: &mut Table, cx: &mut Cx) -> Result<(Config, 
             Ok((c.num(key, cx)?, c.key(key)))
         };
         if solver_wcsph {
-            let (k, kp) = pick("stiffness", &mut c, cx)?;
-            let (n, _) = pick("exponent", &mut c, cx)?;
+            let (k, kp) = pick("stiffness", c, cx)?;
+            let (n, _) = pick("exponent", c, cx)?;
             wcsph = Some((k.unwrap_or(default::STIFFNESS), n.unwrap_or(default::EXPONENT), kp));
         } else {
-            let (e, ep) = pick("maxError", &mut c, cx)?;
+            let (e, ep) = pick("maxError", c, cx)?;
             sim.insert("max_density_error".into(), float(e.unwrap_or(default::MAX_ERROR) / 100.0));
             cx.from("simulation.max_density_error", &ep);
-            let (ev, evp) = pick("maxErrorV", &mut c, cx)?;
+            let (ev, evp) = pick("maxErrorV", c, cx)?;
             sim.insert("max_divergence_error".into(), float(ev.unwrap_or(default::MAX_ERROR_V) / 100.0));
             cx.from("simulation.max_divergence_error", &evp);
             fn whole(v: Option<f64>, p: &str, d: i64, cx: &Cx) -> Result<i64> {
@@ -578,14 +627,14 @@ fn configuration(root: &mut Obj, t: &mut Table, cx: &mut Cx) -> Result<(Config, 
                     Some(f) => Err(cx.err(p, format!("must be a whole number >= 0, got {f}"))),
                 }
             }
-            let (lo, lop) = pick("minIterations", &mut c, cx)?;
+            let (lo, lop) = pick("minIterations", c, cx)?;
             sim.insert("min_iterations".into(), int(whole(lo, &lop, default::MIN_ITERATIONS, cx)?));
             cx.from("simulation.min_iterations", &lop);
-            let (hi, hip) = pick("maxIterations", &mut c, cx)?;
+            let (hi, hip) = pick("maxIterations", c, cx)?;
             let hi = whole(hi, &hip, default::ITERATIONS, cx)?;
             sim.insert("max_iterations".into(), int(hi));
             cx.from("simulation.max_iterations", &hip);
-            let (hv, hvp) = pick("maxIterationsV", &mut c, cx)?;
+            let (hv, hvp) = pick("maxIterationsV", c, cx)?;
             let hv = whole(hv, &hvp, default::ITERATIONS, cx)?;
             if hv != hi {
                 cx.note(&hvp, format!("{hv} is not used: tidal's simulation.max_iterations ({hi}, from maxIterations) bounds both solves"));
@@ -602,6 +651,11 @@ fn configuration(root: &mut Obj, t: &mut Table, cx: &mut Cx) -> Result<(Config, 
     if let Some(b) = block {
         b.finish(cx, |_| "");
     }
+    Ok((solver_wcsph, wcsph))
+}
+
+/// `Configuration`'s boundary handling and kernels: noted where tidal uses its own.
+fn boundary_and_kernels(c: &mut Obj, solver_wcsph: bool, cx: &mut Cx) -> Result<()> {
     let bh_path = c.key("boundaryHandlingMethod");
     let bh = c.int("boundaryHandlingMethod", cx)?.unwrap_or(2);
     let bh_name = match bh {
@@ -624,25 +678,7 @@ fn configuration(root: &mut Obj, t: &mut Table, cx: &mut Cx) -> Result<(Config, 
             None => {}
         }
     }
-    let density0 = c.num("density0", cx)?;
-    c.finish(cx, |k| {
-        if let Some((_, why)) = CONFIG_UNUSED.iter().find(|(n, _)| *n == k) {
-            why
-        } else if names.contains(&k) {
-            "the block of a pressure solver this scene does not select (simulationMethod)"
-        } else {
-            match k {
-                "stiffness" | "exponent" if !solver_wcsph => "a WCSPH setting; this scene runs DFSPH (simulationMethod 4)",
-                "velocityUpdateMethod" => "a PBF setting; tidal runs DFSPH or WCSPH",
-                "lambda" | "pressureClamping" => "an ICSPH setting; tidal runs DFSPH or WCSPH",
-                "minIterations" | "maxIterations" | "maxError" | "maxIterationsV" | "maxErrorV" | "enableDivergenceSolver" if solver_wcsph => {
-                    "a setting of the iterative solvers; WCSPH (simulationMethod 0) does not iterate"
-                }
-                _ => "",
-            }
-        }
-    });
-    Ok((Config { sim, solver_wcsph, wcsph, density0 }, r))
+    Ok(())
 }
 
 /// A fluid block's world box, `scale * start + translation` .. `scale * end + translation`.

@@ -61,6 +61,8 @@ pub struct FrameResult {
     pub step: Option<StepStats>,
     /// DFSPH's iterations and errors over this frame's substeps.
     pub solver: Option<crate::progress::SolverStats>,
+    /// The moving obstacles' poses at the frame's end (empty without moving obstacles).
+    pub bodies: Vec<crate::output::BodyPose>,
 }
 
 struct InFlight {
@@ -80,6 +82,8 @@ struct InFlight {
     solver: Option<crate::progress::SolverStats>,
     /// The GPU's DFSPH statistics of the frame, on their way back with the frame's readbacks.
     solver_gpu: Option<Ticket>,
+    /// The solids (moving obstacles' poses) after the frame's substeps.
+    poses: Option<Ticket>,
 }
 
 pub struct FrameDriver<'c> {
@@ -271,6 +275,7 @@ impl<'c> FrameDriver<'c> {
         let step_state = self.sim.copy_step_state(ctx, rec.encoder(), &mut self.belt);
         let state = req.state.then(|| self.sim.copy_state(ctx, rec.encoder(), &mut self.belt));
         let solver_gpu = if req.substeps > 0 { self.sim.copy_solver_stats(ctx, rec.encoder(), &mut self.belt) } else { None };
+        let poses = self.sim.copy_poses(ctx, rec.encoder(), &mut self.belt);
         let timer = rec.finish_timer(&mut self.belt);
         let render_submit = Instant::now();
         let index = rec.submit();
@@ -300,6 +305,7 @@ impl<'c> FrameDriver<'c> {
             hybrid,
             solver: self.sim.take_solver_stats(),
             solver_gpu,
+            poses,
         };
         let sync = hybrid.is_some() || self.hashing.probing(req.frame);
         if let Some(p) = self.in_flight.replace(now) {
@@ -326,6 +332,10 @@ impl<'c> FrameDriver<'c> {
         let solver = match p.solver_gpu {
             Some(t) => self.belt.take_as::<crate::gpu::types::DfsphStats>(ctx, t)?.first().map(crate::sim::solver_stats),
             None => p.solver,
+        };
+        let bodies = match p.poses {
+            Some(t) => self.sim.poses_of(&self.belt.take_as::<crate::gpu::types::SolidGpu>(ctx, t)?),
+            None => Vec::new(),
         };
         let step = match st.first() {
             Some(s) if p.advanced => Some(StepStats::of(s)),
@@ -359,7 +369,7 @@ impl<'c> FrameDriver<'c> {
         }
         // Flags are sticky: the first frame that reports them names the steps since the last clean frame.
         self.sim.flags_error(flags.first().copied().unwrap_or(0), p.frame, p.first_step)?;
-        Ok(FrameResult { frame: p.frame, image, state, timings, first_step: p.first_step, steps: p.steps, wall_ms, hybrid: p.hybrid, step, solver })
+        Ok(FrameResult { frame: p.frame, image, state, timings, first_step: p.first_step, steps: p.steps, wall_ms, hybrid: p.hybrid, step, solver, bodies })
     }
 }
 

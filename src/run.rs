@@ -170,6 +170,8 @@ struct Loaded {
     state: GpuState,
     /// Reading and uploading it, ms.
     read_ms: f64,
+    /// The moving obstacles' poses the cache recorded for it.
+    bodies: Vec<crate::output::BodyPose>,
 }
 
 impl Running<'_, '_> {
@@ -191,6 +193,10 @@ impl Running<'_, '_> {
         let f = r.frame;
         let image = r.image.ok_or_else(|| TidalError::Other("internal: a frame came back without its image".into()))?;
         let mut timings = r.timings;
+        let bodies = match &loaded {
+            Some(l) => l.bodies.clone(),
+            None => r.bodies.clone(),
+        };
         let (sim_time, health, particles) = match loaded {
             Some(l) => {
                 timings.add("cache-read", l.read_ms, Clock::Host);
@@ -216,7 +222,7 @@ impl Running<'_, '_> {
                 (sim_time, health, particles)
             }
         };
-        let info = FrameInfo { frame: f, time: sim_time, solver: r.solver };
+        let info = FrameInfo { frame: f, time: sim_time, solver: r.solver, bodies };
         if let Some(s) = r.solver {
             self.solver.add(&s);
         }
@@ -397,9 +403,10 @@ impl Running<'_, '_> {
             self.driver.sim.load_state(ctx, &state)?;
             let read_ms = t0.elapsed().as_secs_f64() * 1e3;
             self.driver.view.camera = scene_camera(self.scene, frame_time(cf.sim_frame, cache_fps));
+            self.driver.sim.set_poses(ctx, &cf.bodies);
             let f = cf.clip_frame;
             let req = FrameRequest { frame: f, substeps: 0, image: true, state: false, more: f + 1 < self.end };
-            loaded.push((f, Loaded { particles, state, read_ms }));
+            loaded.push((f, Loaded { particles, state, read_ms, bodies: cf.bodies.clone() }));
             for r in self.driver.submit(req)? {
                 self.deliver_one(r, &mut loaded)?;
             }

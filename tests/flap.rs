@@ -148,3 +148,52 @@ fn a_flap_turns_about_its_hinge_and_pushes_the_water() {
     // The flap's face at mid-depth (y = 0.05 m) peaks at A w y = 0.11 m/s.
     assert!(pushed > 0.05, "the flap pushed the water next to it at only {pushed} m/s");
 }
+
+/// A render from the particle cache draws the flap where it was: the cache's `frames.json`
+/// records each moving obstacle's pose, and every frame rendered `--from` the cache equals the
+/// simulated run's byte for byte (before, the flap was drawn at its rest pose).
+#[test]
+fn a_cache_render_draws_the_flap_at_its_recorded_pose() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("flap.toml");
+    let text = "name = \"flap\"\n[domain]\nmin = [0, 0, 0]\nmax = [0.6, 0.3, 0.06]\n\
+                [[fluid]]\nmin = [0.07, 0, 0]\nmax = [0.6, 0.1, 0.06]\n\
+                [[obstacle]]\nshape = \"box\"\nsize = [0.02, 0.2, 0.06]\ntranslation = [0.04, 0.1, 0.03]\n\
+                [obstacle.hinge]\naxis = [0, 0, 1]\npivot = [0.04, 0, 0.03]\namplitude_deg = 30\nperiod = 0.4\n\
+                [simulation]\nspacing = 0.02\n[output]\nfps = 20\nframes = 4\n[camera]\nposition = [0.3, 0.15, 0.8]\ntarget = [0.3, 0.12, 0.03]\n";
+    std::fs::write(&scene, text).unwrap();
+    let run = |args: &[&str], out: &std::path::Path| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_tidal")).args(args).arg("--out").arg(out).arg(&scene).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    let (sim_out, cache_out) = (tmp.path().join("sim"), tmp.path().join("cache"));
+    run(&["render", "--progress", "none", "--pass", "normals", "--size", "64x48", "--export", "ply"], &sim_out);
+    let cache = sim_out.join("flap/particles");
+    let index: serde_json::Value = serde_json::from_slice(&std::fs::read(cache.join("frames.json")).unwrap()).unwrap();
+    let angles: Vec<f64> = index["frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            let b = &e["bodies"][0];
+            assert_eq!(b["obstacle"], 0, "{e}");
+            // R's first column is (cos a, sin a, 0).
+            b["rotation"][1][0].as_f64().unwrap().atan2(b["rotation"][0][0].as_f64().unwrap())
+        })
+        .collect();
+    eprintln!("recorded angles {angles:?}");
+    assert_eq!(angles.len(), 4);
+    for (f, a) in angles.iter().enumerate() {
+        let want = 30f64.to_radians() * (std::f64::consts::TAU * f as f64 / 20.0 / 0.4).sin();
+        assert!((a - want).abs() < 1e-5, "frame {f}: recorded angle {a}, want {want}");
+    }
+    let args = ["render", "--progress", "none", "--pass", "normals", "--size", "64x48", "--from", cache.to_str().unwrap()];
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_tidal")).args(args).arg("--out").arg(&cache_out).arg(&scene).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in 0..4 {
+        let name = format!("flap/normals/frame_{f:05}.png");
+        let read = |p: std::path::PathBuf| std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        let (a, b) = (read(sim_out.join(&name)), read(cache_out.join(&name)));
+        assert!(a == b, "frame {f} rendered from the cache differs from the simulated run's");
+    }
+}

@@ -30,6 +30,9 @@ struct IndexEntry {
     /// Its diffuse particles' PLY (`[diffuse]` runs).
     #[serde(default)]
     diffuse_ply: Option<String>,
+    /// The moving obstacles' poses (scenes with moving obstacles).
+    #[serde(default)]
+    bodies: Vec<super::BodyPose>,
 }
 
 #[derive(Deserialize)]
@@ -50,6 +53,8 @@ pub struct CachedFrame {
     pub ply: PathBuf,
     /// Its diffuse particles' PLY file, when the run had them.
     pub diffuse_ply: Option<PathBuf>,
+    /// The moving obstacles' poses at the frame's end.
+    pub bodies: Vec<super::BodyPose>,
 }
 
 /// An exported particle cache folder (`<out>/<scene>/particles`), opened for reading.
@@ -139,6 +144,7 @@ impl ParticleCacheDir {
                 particles: e.particles,
                 ply: dir.join(ply),
                 diffuse_ply: e.diffuse_ply.map(|d| dir.join(d)),
+                bodies: e.bodies,
             });
         }
         frames.sort_by_key(|f| f.sim_frame);

@@ -71,6 +71,20 @@ pub struct FrameInfo {
     /// DFSPH's iterations and errors over the substeps that led to this frame (absent for WCSPH).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub solver: Option<crate::progress::SolverStats>,
+    /// The moving obstacles' poses at the frame's end (absent without), so that a render from
+    /// the particle cache draws them where they were.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub bodies: Vec<BodyPose>,
+}
+
+/// Where a moving obstacle is at a frame: its index in the scene's `[[obstacle]]` list, the
+/// position of its local origin (m) and its rotation R (local to world), as three rows (the
+/// matrix the renderer used, so a render from the cache draws it bit for bit the same).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
+pub struct BodyPose {
+    pub obstacle: u32,
+    pub position: [f32; 3],
+    pub rotation: [[f32; 3]; 3],
 }
 
 /// What every output is told once, before the first frame.

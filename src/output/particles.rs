@@ -238,7 +238,7 @@ impl ParticleIndex {
                 continue;
             }
             let files = e.as_object().into_iter().flatten().filter_map(|(k, v)| Some((k.clone(), v.as_str()?.to_string()))).collect();
-            entries.entry(frame as u32).or_insert(IndexEntry { info: FrameInfo { frame: frame as u32, time, solver: serde_json::from_value(e["solver"].clone()).ok() }, particles: particles as usize, files });
+            entries.entry(frame as u32).or_insert(IndexEntry { info: FrameInfo { frame: frame as u32, time, solver: serde_json::from_value(e["solver"].clone()).ok(), bodies: serde_json::from_value(e["bodies"].clone()).unwrap_or_default() }, particles: particles as usize, files });
         }
         Ok(())
     }

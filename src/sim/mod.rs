@@ -386,6 +386,40 @@ impl Simulation {
         }
     }
 
+    /// Records the copy of the solids (the moving obstacles' poses at the frame's end) into the
+    /// belt; None without moving obstacles.
+    pub fn copy_poses(&self, ctx: &GpuContext, enc: &mut wgpu::CommandEncoder, belt: &mut ReadbackBelt) -> Option<Ticket> {
+        self.moving.then(|| belt.copy_buffer(ctx, enc, &self.buffers.solids, (self.moving_solids.len() * std::mem::size_of::<crate::gpu::types::SolidGpu>()) as u64))
+    }
+
+    /// The moving obstacles' poses in a copy of the solids buffer.
+    pub fn poses_of(&self, solids: &[crate::gpu::types::SolidGpu]) -> Vec<crate::output::BodyPose> {
+        solids
+            .iter()
+            .zip(&self.moving_solids)
+            .enumerate()
+            .filter(|(_, (_, m))| **m)
+            .map(|(k, (s, _))| {
+                // The rows m_k of the world-to-local rotation are the columns of R: R[j][k] = m_k[j].
+                let m = [s.m0, s.m1, s.m2];
+                let rotation = [0, 1, 2].map(|j| [m[0][j], m[1][j], m[2][j]]);
+                crate::output::BodyPose { obstacle: k as u32, position: [s.trans[0], s.trans[1], s.trans[2]], rotation }
+            })
+            .collect()
+    }
+
+    /// Places the moving obstacles at `poses` for the renderer (a frame read from a particle
+    /// cache; the steps are not run).
+    pub fn set_poses(&self, ctx: &GpuContext, poses: &[crate::output::BodyPose]) {
+        let size = std::mem::size_of::<crate::gpu::types::SolidGpu>() as u64;
+        for p in poses.iter().filter(|p| self.moving_solids.get(p.obstacle as usize) == Some(&true)) {
+            let r = &p.rotation;
+            let col = |k: usize| [r[0][k], r[1][k], r[2][k], 0.0];
+            let rows: [[f32; 4]; 4] = [col(0), col(1), col(2), [p.position[0], p.position[1], p.position[2], 0.0]];
+            ctx.queue.write_buffer(&self.buffers.solids, u64::from(p.obstacle) * size, bytemuck::cast_slice(&rows));
+        }
+    }
+
     /// Whether the steps run on the CPU twins.
     pub fn on_cpu(&self) -> bool {
         matches!(self.engine, Engine::Cpu(_))

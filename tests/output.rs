@@ -194,7 +194,7 @@ impl Caches {
     }
     fn write(&mut self, f: &ParticleFrame) -> tidal::error::Result<()> {
         let image = test_image(2, 2, 0);
-        let info = FrameInfo { frame: f.frame, time: f.time, solver: None };
+        let info = FrameInfo { frame: f.frame, time: f.time, solver: None, bodies: Vec::new() };
         let data = FrameData { info: &info, image: &image, particles: Some(f) };
         self.0.iter_mut().try_for_each(|c| c.frame(&data))
     }

@@ -137,6 +137,17 @@ impl Section<'_> {
         }
     }
 
+    /// Finite, with length at least 1e-6 (a direction; `example` names one in the error).
+    pub fn direction(&self, key: &str, v: [f32; 3], example: &str) -> Checked {
+        self.vec3(key, v)?;
+        let n = norm(v.map(f64::from));
+        if n >= 1e-6 {
+            Ok(())
+        } else {
+            Err(self.err(key, format!("{} has length {}; give a direction such as {example}", fmt3(v), fmt_approx(n))))
+        }
+    }
+
     pub fn positive(&self, key: &str, v: f32) -> Checked {
         self.finite(key, v)?;
         if v > 0.0 {

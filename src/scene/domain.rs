@@ -79,11 +79,7 @@ impl TankMotion {
 
     fn validate(&self) -> Checked {
         let c = Section { prefix: "domain.motion" };
-        c.vec3("axis", self.axis)?;
-        let n = super::check::norm(self.axis.map(f64::from));
-        if !(n >= 1e-6) {
-            return Err(c.err("axis", format!("{} has length {}; give a direction such as [1, 0, 0]", super::check::fmt3(self.axis), super::check::fmt_approx(n))));
-        }
+        c.direction("axis", self.axis, "[1, 0, 0]")?;
         c.positive("amplitude", self.amplitude)?;
         c.positive("period", self.period)?;
         c.range("phase_deg", self.phase_deg, -360.0, 360.0, false)?;

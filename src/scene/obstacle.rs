@@ -274,11 +274,7 @@ impl Obstacle {
         if let Some(m) = &self.motion {
             let mp = format!("{prefix}.motion");
             let c = Section { prefix: &mp };
-            c.vec3("axis", m.axis)?;
-            let n = super::check::norm(m.axis.map(f64::from));
-            if n.is_nan() || n < 1e-6 {
-                return Err(c.err("axis", format!("{} has length {}; give a direction such as [1, 0, 0]", fmt3(m.axis), super::check::fmt_approx(n))));
-            }
+            c.direction("axis", m.axis, "[1, 0, 0]")?;
             c.positive("amplitude", m.amplitude)?;
             if m.amplitude > MAX_LENGTH {
                 return Err(c.err("amplitude", format!("{} is out of range; allowed: 0 < amplitude <= {MAX_LENGTH} m", fmt_f32(m.amplitude))));
@@ -289,11 +285,7 @@ impl Obstacle {
         if let Some(hg) = &self.hinge {
             let hp = format!("{prefix}.hinge");
             let c = Section { prefix: &hp };
-            c.vec3("axis", hg.axis)?;
-            let n = super::check::norm(hg.axis.map(f64::from));
-            if n.is_nan() || n < 1e-6 {
-                return Err(c.err("axis", format!("{} has length {}; give a direction such as [0, 0, 1]", fmt3(hg.axis), super::check::fmt_approx(n))));
-            }
+            c.direction("axis", hg.axis, "[0, 0, 1]")?;
             if let Some(p) = hg.pivot {
                 c.vec3("pivot", p)?;
             }

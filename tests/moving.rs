@@ -98,15 +98,21 @@ fn motion_gpu_matches_twin() {
 
 /// A piston stroke in a 1 m tank with 0.1 m of water: the wave's crest travels at about
 /// sqrt(g (d + A)) (within 10%), and no particle is inside the paddle at any frame.
+///
+/// The tank is a plane slice two particles thick (z 0 .. 0.02 m) with free-slip walls, as the
+/// sloshing tank in tests/sloshing.rs: the long wave is a plane flow, and free-slip front and back
+/// walls add no friction the theory lacks (the paddle spans the slice, so it pushes every particle
+/// column alike). Measured: 1.011 m/s against 1.046 m/s (3.4% slow), in 1/4 of the time of the
+/// former slice of four particles with no-slip walls (0.999 against 1.060 m/s, 5.8% slow).
 #[test]
 fn piston_wave_travels_at_the_shallow_water_speed() {
     let ctx = ctx();
     let (d, stroke, t_stroke) = (0.1f32, 0.05f32, 0.25f32);
     let text = format!(
-        "name = \"piston\"\n[domain]\nmin = [0, 0, 0]\nmax = [1.2, 0.3, 0.04]\n\
-         [[fluid]]\nmin = [0.08, 0, 0]\nmax = [1.2, {d}, 0.04]\n\
-         [[obstacle]]\nshape = \"box\"\nsize = [0.04, 0.3, 0.04]\ntranslation = [0.06, 0.15, 0.02]\nslip = \"free-slip\"\n\
-         [[obstacle.keyframe]]\ntime = 0.0\n[[obstacle.keyframe]]\ntime = {t_stroke}\ntranslation = [{}, 0.15, 0.02]\n\
+        "name = \"piston\"\n[domain]\nmin = [0, 0, 0]\nmax = [1.2, 0.3, 0.02]\nslip = \"free-slip\"\n\
+         [[fluid]]\nmin = [0.08, 0, 0]\nmax = [1.2, {d}, 0.02]\n\
+         [[obstacle]]\nshape = \"box\"\nsize = [0.04, 0.3, 0.02]\ntranslation = [0.06, 0.15, 0.01]\nslip = \"free-slip\"\n\
+         [[obstacle.keyframe]]\ntime = 0.0\n[[obstacle.keyframe]]\ntime = {t_stroke}\ntranslation = [{}, 0.15, 0.01]\n\
          [simulation]\nspacing = 0.01\nbackend = \"cpu\"\n[output]\nfps = 20\n",
         0.06 + stroke
     );

@@ -38,19 +38,23 @@ fn inside(c: &Config, st: &GpuState) {
     assert!(ids.iter().enumerate().all(|(i, &id)| id == i as u32), "ids are a permutation: no particle lost or duplicated");
 }
 
+/// A 0.3 m deep column, 8 particles (0.16 m) wide: the depth sets the hydrostatic compression
+/// and the pressure profile; the width enters neither (the wall term makes the side layers
+/// interior like the rest). Measured as 15 particles wide before: mean density error 0.48%,
+/// max 1.37%, slope 11925 Pa/m; at this width 0.47%, 0.91%, 11783 Pa/m, in a third of the time.
 #[test]
 fn settled_column_keeps_rest_density_and_hydrostatic_pressure() {
     let ctx = ctx();
     let c = Config {
         min: [0.0; 3],
-        max: [0.3, 0.5, 0.3],
+        max: [0.16, 0.5, 0.16],
         spacing: 0.02,
         speed_of_sound: 20.0,
         viscosity: 0.05,
         surface_tension: 0.0,
         ..Default::default()
     };
-    let pos = lattice([0.0; 3], [0.3, 0.3, 0.3], c.spacing);
+    let pos = lattice([0.0; 3], [0.16, 0.3, 0.16], c.spacing);
     let n = pos.len();
     let (sim, st) = run(&ctx, &c, pos, 1500);
     inside(&c, &st);

@@ -235,8 +235,13 @@ fn surface_tension_rounds_a_weightless_cube() {
     // explicit, non-conservative eq. (5) force stays stable at this viscosity.
     let with = Config { surface_tension: 1.0, ..base };
     let without = Config { surface_tension: 0.0, ..Config { gravity: [0.0; 3], ..base } };
-    let (_, st_k) = run(&ctx, &with, cube.clone(), steps);
-    let (_, st_0) = run(&ctx, &without, cube, steps);
+    // The two runs are independent: one on a second device in a thread of its own (lavapipe
+    // runs a device's work on one core).
+    let (st_k, st_0) = std::thread::scope(|s| {
+        let other = s.spawn(|| run(&common::ctx(), &without, cube.clone(), steps).1);
+        let k = run(&ctx, &with, cube.clone(), steps).1;
+        (k, other.join().expect("the run without surface tension"))
+    });
     let (rk, r0) = (corner_ratio(&st_k), corner_ratio(&st_0));
     eprintln!("corner ratio: initial {initial:.3}, K>0 {rk:.3}, K=0 {r0:.3}");
     assert!(rk < initial - 0.15, "with surface tension the cube rounds up ({initial:.3} -> {rk:.3})");

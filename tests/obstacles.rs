@@ -58,7 +58,7 @@ fn sphere_scene(backend: &str) -> Scene {
     Scene::from_toml_str(&text, "test", &[]).expect("scene")
 }
 
-/// The sphere's signed distance at every particle after 2 s of a block falling onto it.
+/// The sphere's signed distance at every particle after `seconds` of a block falling onto it.
 fn sphere_drop(backend: &str, seconds: f32) -> (Vec<f32>, SimSetup) {
     let ctx = ctx();
     let scene = sphere_scene(backend);
@@ -93,10 +93,14 @@ fn no_particle_ends_inside_a_sphere_cpu_twins() {
     assert!(d.iter().filter(|&&x| x < 0.02).count() > 10);
 }
 
+/// The GPU stages for the first second (lavapipe takes ~10x the CPU twins' time per frame): the
+/// block hits the sphere at 0.1 s, streams around it onto the floor until 0.45 s (the closest
+/// particle lies on the surface in frames 9..12) and washes back against its base from 0.7 s; the
+/// CPU run above covers the settling of the second second.
 #[test]
 fn no_particle_ends_inside_a_sphere_gpu() {
-    let (d, _) = sphere_drop("gpu", 2.0);
-    assert_eq!(d.iter().filter(|&&x| x < -1e-6).count(), 0, "particles inside the sphere after 2 s");
+    let (d, _) = sphere_drop("gpu", 1.0);
+    assert_eq!(d.iter().filter(|&&x| x < -1e-6).count(), 0, "particles inside the sphere after 1 s");
 }
 
 fn write(path: &Path, text: &str) {

@@ -50,8 +50,11 @@ width = 32
 height = 32
 "#;
 
+/// The falling block with `sets`, and DFSPH's iteration cap of the GPU tests
+/// (`common::MAX_ITERATIONS`: its solves take 2 iterations, `follow` and `driven` check it).
 fn falling(sets: &[&str]) -> Scene {
-    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let mut sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    sets.push(format!("simulation.max_iterations={}", common::MAX_ITERATIONS));
     Scene::from_toml_str(FALLING, "falling.toml", &sets).expect("valid scene")
 }
 
@@ -78,6 +81,7 @@ fn follow(ctx: &tidal::gpu::GpuContext, sim: &mut Simulation, frames: u32) -> Ve
         // A substep past the end changes nothing.
         let after = sim.substep(ctx).unwrap();
         assert_eq!(after, *steps.last().unwrap(), "a substep after the frame's end must be skipped");
+        common::assert_below_cap(sim.take_solver_stats_now(ctx).unwrap(), &format!("frame {}", out.len()));
         out.push(steps);
     }
     out
@@ -134,9 +138,11 @@ fn frames_end_at_k_over_fps_and_dt_follows_v_max_on_both_backends() {
 #[test]
 fn dt_never_goes_below_dt_min() {
     let ctx = common::ctx();
-    let scene = falling(&["simulation.dt_min=0.004"]);
+    // The block starts at 8 m/s downwards (as after 0.8 s of the free fall), so its second frame
+    // runs at about 9 m/s throughout.
+    let scene = falling(&["simulation.dt_min=0.004", "fluid[0].velocity=[0, -8, 0]"]);
     let mut sim = Simulation::new(&ctx, &setup_for(&ctx, &scene, Backend::Gpu)).unwrap();
-    let frames = follow(&ctx, &mut sim, 10);
+    let frames = follow(&ctx, &mut sim, 2);
     let last = frames.last().unwrap();
     // At 9 m/s the CFL bound would be 2.2 ms; the floor holds it at 4 ms.
     assert!(last[0].v_max > 8.0, "v_max {}", last[0].v_max);
@@ -225,6 +231,9 @@ fn driven(ctx: &tidal::gpu::GpuContext, scene: &Scene, chunk: u32, frames: u32) 
     for f in 0..frames {
         let req = FrameRequest { frame: f, substeps: if f > 0 { u32::MAX } else { 0 }, image: false, state: true, more: f + 1 < frames };
         for r in d.submit(req).unwrap().into_iter().chain(if f + 1 == frames { d.finish().unwrap() } else { Vec::new() }) {
+            if r.frame > 0 {
+                common::assert_below_cap(r.solver, &format!("chunk {chunk}, frame {}", r.frame));
+            }
             let s = r.state.unwrap();
             out.push((s.pos, s.vel, r.step.map_or(0, |s| s.substeps)));
         }

@@ -243,3 +243,25 @@ pub fn assert_bad_fixtures(prefix: &str, cases: &[(&str, &str, &str)]) {
         assert!(err.contains(says), "{name}: says {says:?}: {err}");
     }
 }
+
+/// DFSPH's iteration cap (`simulation.max_iterations`, default 100) for tests on the GPU stages.
+/// Each substep records every iteration slot up to the cap and a converged solve skips the rest
+/// (`sim::solve`), but lavapipe still pays for each skipped dispatch: half the substep of a
+/// small scene. The test scenes' solves take at most 7 iterations; while they stay below the cap
+/// (`assert_below_cap`) it cuts no solve, and the results equal the default cap's bit for bit.
+pub const MAX_ITERATIONS: u32 = 20;
+
+/// The DFSPH solves of `s` (a frame's or a run's statistics) stayed below `MAX_ITERATIONS`.
+pub fn assert_below_cap(s: Option<tidal::progress::SolverStats>, what: &str) {
+    let s = s.unwrap_or_else(|| panic!("{what}: DFSPH statistics"));
+    let most = s.pressure_iterations_max.max(s.divergence_iterations_max);
+    assert!(most < MAX_ITERATIONS, "{what}: a solve took {most} iterations: the test's cap simulation.max_iterations = {MAX_ITERATIONS} may have cut it ({s:?})");
+}
+
+/// The same from a run's summary line (`dfsph: pressure ... (max N) ...; divergence ... (max M)`).
+pub fn assert_summary_below_cap(text: &str, what: &str) {
+    let line = text.lines().find(|l| l.contains("dfsph: pressure")).unwrap_or_else(|| panic!("{what}: no solver line in {text}"));
+    let maxes: Vec<u32> = line.split("(max ").skip(1).map(|s| s.split(')').next().and_then(|n| n.trim().parse().ok()).expect("a count")).collect();
+    assert_eq!(maxes.len(), 2, "{what}: {line}");
+    assert!(maxes.iter().all(|&m| m < MAX_ITERATIONS), "{what}: a solve reached the test's cap simulation.max_iterations = {MAX_ITERATIONS}: {line}");
+}

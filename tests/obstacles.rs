@@ -47,13 +47,15 @@ fn bad_obstacles_are_refused_naming_file_and_field() {
 }
 
 /// A 0.2 x 0.1 x 0.2 m block (500 particles, spacing 2 cm) released above a sphere of radius
-/// 8 cm whose bottom is 2 cm above the floor of a 0.4 m box.
+/// 8 cm whose bottom is 2 cm above the floor of a 0.4 m box; DFSPH capped at
+/// `common::MAX_ITERATIONS` (its solves take at most 7; `sphere_drop` checks every frame's).
 fn sphere_scene(backend: &str) -> Scene {
     let text = format!(
         "name = \"sphere_drop\"\n[domain]\nmin = [0, 0, 0]\nmax = [0.4, 0.4, 0.4]\n\
          [[fluid]]\nmin = [0.1, 0.24, 0.1]\nmax = [0.3, 0.34, 0.3]\n\
          [[obstacle]]\nshape = \"sphere\"\nradius = 0.08\ntranslation = [0.2, 0.1, 0.2]\n\
-         [simulation]\nspacing = 0.02\ndt_max = 0.005\nbackend = \"{backend}\"\n[output]\nfps = 30\n"
+         [simulation]\nspacing = 0.02\ndt_max = 0.005\nbackend = \"{backend}\"\nmax_iterations = {}\n[output]\nfps = 30\n",
+        common::MAX_ITERATIONS
     );
     Scene::from_toml_str(&text, "test", &[]).expect("scene")
 }
@@ -71,6 +73,7 @@ fn sphere_drop(backend: &str, seconds: f32) -> (Vec<f32>, SimSetup) {
     for f in 0..frames {
         sim.advance_frame(&ctx).unwrap();
         sim.check_flags(&ctx, f, 0).unwrap();
+        common::assert_below_cap(sim.take_solver_stats_now(&ctx).unwrap(), &format!("{backend}: frame {f}"));
         let s = sim.read_state(&ctx).unwrap();
         let d = s.pos.iter().map(|p| (Vec3::new(p[0], p[1], p[2]) - centre).length() - 0.08).fold(f32::INFINITY, f32::min);
         assert!(d >= -1e-6, "{backend}: frame {f}: a particle is {} m inside the sphere", -d);

@@ -44,15 +44,20 @@ fn mean_x(pos: &[[f32; 4]]) -> f64 {
     pos.iter().map(|p| f64::from(p[0])).sum::<f64>() / pos.len() as f64
 }
 
-/// The centre of mass's x after each of `frames` frames, on `backend`.
+/// The centre of mass's x after each of `frames` frames, on `backend`; with DFSPH capped at
+/// `common::MAX_ITERATIONS`, every frame's solves checked below the cap.
 fn run(scene: &Scene, frames: u32, backend: Backend) -> Vec<f64> {
     let ctx = common::ctx();
     let mut setup = SimSetup::from_scene(scene, ctx.max_binding()).unwrap();
     setup.backend = backend;
     let mut sim = Simulation::new(&ctx, &setup).unwrap();
+    let capped = scene.simulation.max_iterations == common::MAX_ITERATIONS;
     (0..frames)
-        .map(|_| {
+        .map(|f| {
             sim.advance_frame(&ctx).unwrap();
+            if capped {
+                common::assert_below_cap(sim.take_solver_stats_now(&ctx).unwrap(), &format!("{backend:?} frame {f}"));
+            }
             mean_x(&sim.read_state(&ctx).unwrap().pos)
         })
         .collect()
@@ -83,12 +88,17 @@ fn a_slowly_shaken_tank_tilts_its_surface_to_the_acceleration() {
 /// The GPU stages take the tank's phase per frame as the CPU twins do: the centre of mass of a
 /// hard-shaken coarse tank (0.5 g peak, starting at the peak acceleration) follows the same path
 /// on both backends within 1e-5 m (the GPU's `sin` and fused multiply-adds against the twin's;
-/// the shaking moves it by millimetres, checked against the same tank at rest).
+/// the shaking moves it by millimetres, checked against the same tank at rest). DFSPH capped at
+/// `common::MAX_ITERATIONS` for the GPU stages' sake (the solves take at most 8 iterations).
 #[test]
 fn gpu_and_cpu_shake_the_tank_alike() {
     let omega = std::f32::consts::TAU / T;
     let amplitude = 0.5 * 9.81 / (omega * omega);
-    let scene = |a: f32| tank(a, 0.01, 90.0);
+    let scene = |a: f32| {
+        let mut s = tank(a, 0.01, 90.0);
+        s.simulation.max_iterations = common::MAX_ITERATIONS;
+        s
+    };
     let cpu = run(&scene(amplitude), 4, Backend::Cpu);
     let gpu = run(&scene(amplitude), 4, Backend::Gpu);
     let still = run(&scene(0.0), 4, Backend::Cpu);

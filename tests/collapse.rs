@@ -64,12 +64,17 @@ fn a_low_speed_of_sound_is_warned_about_at_the_start() {
 #[test]
 fn healthy_scenes_never_trip_it() {
     // 20 frames at 30 fps cover the cube's impact on the floor (t = 0.27 s), the most
-    // compressed moment of these scenes.
-    for scene in ["tiny", "pool", "droplet", "cube_drop", "dam_break"] {
-        let out = tempfile::tempdir().unwrap();
+    // compressed moment of these scenes. The runs go side by side (one process each keeps about
+    // one core busy).
+    let scenes = ["tiny", "pool", "droplet", "cube_drop", "dam_break"];
+    let outs: Vec<_> = scenes.iter().map(|_| tempfile::tempdir().unwrap()).collect();
+    let runs: Vec<Output> = std::thread::scope(|s| {
         // Every frame is read back (the PLY export), so every frame is assessed.
-        let o = render(scene, out.path(), &["--particles", "1000", "--frames", "20"]);
-        let t = text(&o);
+        let runs: Vec<_> = scenes.iter().zip(&outs).map(|(scene, out)| s.spawn(move || render(scene, out.path(), &["--particles", "1000", "--frames", "20"]))).collect();
+        runs.into_iter().map(|r| r.join().expect("a run")).collect()
+    });
+    for (scene, o) in scenes.iter().zip(&runs) {
+        let t = text(o);
         assert!(o.status.success(), "{scene}: {t}");
         assert!(!t.contains("crowded") && !t.contains("collapsed") && !t.contains("Mach"), "{scene}: {t}");
     }

@@ -140,23 +140,41 @@ fn golden_with_diffuse_particles() {
 
 /// The obstacle built-ins (`obstacle_dam`: a box; `bunny_bath`: an OBJ mesh; `wave_tank`: a
 /// piston paddle; `floating`: dynamic crates) at 3000 particles,
-/// 128 x 72, after 4 simulated frames, in the fluid pass.
-#[test]
-fn goldens_of_the_obstacle_scenes() {
+/// 128 x 72, after 4 simulated frames, in the fluid pass. One test each, so the test threads
+/// share them out.
+fn golden_of_obstacle_scene(name: &str) {
     let ctx = ctx();
     let mut failures = Vec::new();
-    for name in ["obstacle_dam", "bunny_bath", "wave_tank", "floating"] {
-        let sets: Vec<String> = ["simulation.particles=3000", "render.width=128", "render.height=72"].iter().map(|s| s.to_string()).collect();
-        let scene = Scene::load(name, &sets).unwrap();
-        let setup = SimSetup::from_scene(&scene, ctx.max_binding()).unwrap();
-        let mut sim = Simulation::new(&ctx, &setup).unwrap();
-        for _ in 0..4 {
-            sim.advance_frame(&ctx).unwrap();
-        }
-        let img = render(&ctx, &scene, &sim, setup.spacing);
-        check(&format!("{name}_fluid"), &img, &mut failures);
+    let sets: Vec<String> = ["simulation.particles=3000", "render.width=128", "render.height=72"].iter().map(|s| s.to_string()).collect();
+    let scene = Scene::load(name, &sets).unwrap();
+    let setup = SimSetup::from_scene(&scene, ctx.max_binding()).unwrap();
+    let mut sim = Simulation::new(&ctx, &setup).unwrap();
+    for _ in 0..4 {
+        sim.advance_frame(&ctx).unwrap();
     }
+    let img = render(&ctx, &scene, &sim, setup.spacing);
+    check(&format!("{name}_fluid"), &img, &mut failures);
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+#[test]
+fn golden_of_obstacle_dam() {
+    golden_of_obstacle_scene("obstacle_dam");
+}
+
+#[test]
+fn golden_of_bunny_bath() {
+    golden_of_obstacle_scene("bunny_bath");
+}
+
+#[test]
+fn golden_of_wave_tank() {
+    golden_of_obstacle_scene("wave_tank");
+}
+
+#[test]
+fn golden_of_floating() {
+    golden_of_obstacle_scene("floating");
 }
 
 /// The `fountain` built-in (an emitter and a drain: the particle count changes every frame) at

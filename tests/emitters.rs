@@ -256,13 +256,20 @@ fn assert_same(a: &[(String, Vec<u8>)], b: &[(String, Vec<u8>)], what: &str) {
     }
 }
 
+/// DFSPH's cap for runs on the GPU stages (`common::MAX_ITERATIONS`; the fountain's solves take 2
+/// iterations, and each run's summary is checked below the cap).
+fn gpu_cap() -> String {
+    format!("simulation.max_iterations={}", common::MAX_ITERATIONS)
+}
+
 /// The same fountain twice on the GPU stages gives the same frames and caches, bit for bit.
 #[test]
 fn the_same_scene_twice_gives_the_same_frames_on_the_gpu() {
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     for d in [&a, &b] {
-        let o = render_fountain(d.path(), &["--frames", "3", "--particles", "600", "--set", "simulation.backend=\"gpu\""]);
+        let o = render_fountain(d.path(), &["--frames", "3", "--particles", "600", "--set", "simulation.backend=\"gpu\"", "--set", &gpu_cap()]);
         assert!(o.status.success(), "{}", text(&o));
+        common::assert_summary_below_cap(&text(&o), "gpu");
     }
     assert_same(&files(&a.path().join("fountain")), &files(&b.path().join("fountain")), "two GPU runs");
 }
@@ -273,14 +280,26 @@ fn the_same_scene_twice_gives_the_same_frames_on_the_gpu() {
 #[test]
 fn checkpoint_and_resume_are_bit_identical_with_a_changing_count() {
     for (backend, frames, every, particles) in [("cpu", 10u32, 4u32, "1500"), ("gpu", 4, 2, "600")] {
-        let set = format!("simulation.backend=\"{backend}\"");
         let n = frames.to_string();
         let k = every.to_string();
+        let mut args: Vec<String> = ["--frames", &n, "--particles", particles, "--set", &format!("simulation.backend=\"{backend}\"")].map(String::from).to_vec();
+        if backend == "gpu" {
+            // Capped as above (the CPU twins' solves stop when converged anyway).
+            args.extend(["--set".to_string(), gpu_cap()]);
+        }
+        let render = |dir: &Path, more: &[&str]| {
+            let all: Vec<&str> = args.iter().map(String::as_str).chain(more.iter().copied()).collect();
+            let o = render_fountain(dir, &all);
+            if backend == "gpu" && o.status.success() {
+                common::assert_summary_below_cap(&text(&o), "gpu");
+            }
+            o
+        };
         let clean = tempfile::tempdir().unwrap();
-        let o = render_fountain(clean.path(), &["--frames", &n, "--particles", particles, "--set", &set, "--checkpoint-every", "never"]);
+        let o = render(clean.path(), &["--checkpoint-every", "never"]);
         assert!(o.status.success(), "{}", text(&o));
         let cut = tempfile::tempdir().unwrap();
-        let o = render_fountain(cut.path(), &["--frames", &n, "--particles", particles, "--set", &set, "--checkpoint-every", &k]);
+        let o = render(cut.path(), &["--checkpoint-every", &k]);
         assert!(o.status.success(), "{}", text(&o));
         let last = frames - frames % every - if frames % every == 0 { every } else { 0 };
         let run = cut.path().join("fountain");
@@ -289,7 +308,7 @@ fn checkpoint_and_resume_are_bit_identical_with_a_changing_count() {
             std::fs::remove_file(run.join(format!("fluid/frame_{f:05}.png"))).unwrap();
             std::fs::remove_file(run.join(format!("particles/frame_{f:05}.ply"))).unwrap();
         }
-        let o = render_fountain(cut.path(), &["--frames", &n, "--particles", particles, "--set", &set, "--checkpoint-every", &k, "--resume"]);
+        let o = render(cut.path(), &["--checkpoint-every", &k, "--resume"]);
         let t = text(&o);
         assert!(o.status.success(), "{backend}: {t}");
         assert!(t.contains(&format!("resuming at frame {last}")), "{backend}: {t}");

@@ -99,6 +99,25 @@ fn one_step_both(ctx: &tidal::gpu::GpuContext, sim: &mut Simulation) -> (Diffuse
     (before, gpu, cpu)
 }
 
+/// The splash's diffuse particles after 4 frames (`before`), and one more diffuse step from there on
+/// the GPU and on the CPU twin: one run shared by the tests that need this state.
+struct Splash4 {
+    before: DiffuseState,
+    gpu: DiffuseState,
+    cpu: DiffuseState,
+}
+
+fn splash4() -> &'static Splash4 {
+    static SPLASH: std::sync::OnceLock<Splash4> = std::sync::OnceLock::new();
+    SPLASH.get_or_init(|| {
+        let ctx = ctx();
+        let mut sim = sim_of(&ctx, &splash(&[]));
+        run_frames(&ctx, &mut sim, 4);
+        let (before, gpu, cpu) = one_step_both(&ctx, &mut sim);
+        Splash4 { before, gpu, cpu }
+    })
+}
+
 fn assert_close(gpu: &DiffuseState, cpu: &DiffuseState, tol: f32) {
     assert_eq!((gpu.wanted, gpu.made, gpu.frame), (cpu.wanted, cpu.made, cpu.frame), "counters");
     assert_eq!(gpu.pos.len(), cpu.pos.len(), "live particles");
@@ -137,14 +156,11 @@ fn params_layout_matches_the_wgsl() {
 /// cos; a frame moves a particle about 0.05 m and its lifetime by 1/30 s).
 #[test]
 fn gpu_stages_match_the_cpu_twins() {
-    let ctx = ctx();
-    let mut sim = sim_of(&ctx, &splash(&[]));
-    run_frames(&ctx, &mut sim, 4);
-    let (before, gpu, cpu) = one_step_both(&ctx, &mut sim);
+    let Splash4 { before, gpu, cpu } = splash4();
     eprintln!("before {} after {} wanted {} made {} kinds {:?}", before.pos.len(), gpu.pos.len(), gpu.wanted, gpu.made, kinds(&gpu));
     assert!(gpu.made > 20, "the step must spawn ({} made)", gpu.made);
     assert!(before.pos.len() > 20, "the step must advect existing particles ({})", before.pos.len());
-    assert_close(&gpu, &cpu, 2e-5);
+    assert_close(gpu, cpu, 2e-5);
 }
 
 /// The capacity clamp: with room for 40 particles the step makes only what fits, the same on
@@ -160,33 +176,28 @@ fn the_capacity_clamps_deterministically() {
     assert_close(&gpu, &cpu, 2e-5);
 }
 
-/// Two runs of the same scene give the same diffuse particles bit for bit (GPU stages).
+/// Two runs of the same scene give the same diffuse particles bit for bit (GPU stages): a run of
+/// its own against the shared one.
 #[test]
 fn two_runs_are_bit_identical() {
     let ctx = ctx();
-    let scene = splash(&[]);
-    let states: Vec<DiffuseState> = (0..2)
-        .map(|_| {
-            let mut sim = sim_of(&ctx, &scene);
-            run_frames(&ctx, &mut sim, 4);
-            diffuse_now(&ctx, &sim)
-        })
-        .collect();
+    let mut sim = sim_of(&ctx, &splash(&[]));
+    run_frames(&ctx, &mut sim, 4);
+    let states = [diffuse_now(&ctx, &sim), splash4().before.clone()];
     assert!(!states[0].pos.is_empty());
     let bits = |s: &DiffuseState| -> Vec<u32> { s.pos.iter().chain(&s.vel).flatten().map(|v| v.to_bits()).collect() };
     assert_eq!(bits(&states[0]), bits(&states[1]));
     assert_eq!(states[0].words(), states[1].words());
 }
 
-/// A splash makes diffuse particles of the surface kinds; a pool at rest makes (almost) none:
-/// its kinetic energy (about 0 J/kg) is below `kinetic_energy[0]` = 0.5 J/kg.
+/// A splash makes diffuse particles of the surface kinds (after 4 frames, the shared run: the cube
+/// landed in the third; 430 spray and foam particles, 792 after 5); a pool at rest makes (almost)
+/// none: its kinetic energy (about 0 J/kg) is below `kinetic_energy[0]` = 0.5 J/kg.
 #[test]
 fn a_splash_spawns_foam_and_a_resting_pool_nothing() {
     let ctx = ctx();
-    let mut sim = sim_of(&ctx, &splash(&[]));
-    run_frames(&ctx, &mut sim, 5);
-    let s = diffuse_now(&ctx, &sim);
-    let k = kinds(&s);
+    let s = &splash4().before;
+    let k = kinds(s);
     eprintln!("splash: {} diffuse particles, kinds {k:?}", s.pos.len());
     assert!(k[0] + k[1] > 20, "spray and foam after the splash: {k:?}");
     let pool = Scene::load("pool", &["diffuse.enabled=true", "simulation.particles=2000", "simulation.backend=\"gpu\"", "simulation.solver=\"wcsph\""].map(String::from)).unwrap();

@@ -241,22 +241,25 @@ fn driven(ctx: &tidal::gpu::GpuContext, scene: &Scene, chunk: u32, frames: u32) 
     out
 }
 
+/// Frame 0 is the initial state; then two simulated frames: the first, whose chunks are sized with
+/// no frame before it, and one sized from the frame before (the block's later frames until 0.4 s
+/// are alike: 20 substeps at dt_max each).
 #[test]
 fn substep_chunks_give_the_same_frames_bit_for_bit() {
     let ctx = common::ctx();
     let scene = falling(&[]);
-    let big = driven(&ctx, &scene, 1000, 5);
-    let small = driven(&ctx, &scene, 3, 5);
-    assert_eq!(big.len(), 5);
-    assert!(big[4].2 > 3, "frames must need several chunks: {}", big[4].2);
+    let big = driven(&ctx, &scene, 1000, 3);
+    let small = driven(&ctx, &scene, 3, 3);
+    assert_eq!(big.len(), 3);
+    assert!(big[1].2 > 3 && big[2].2 > 3, "frames must need several chunks: {} {}", big[1].2, big[2].2);
     for (f, (a, b)) in big.iter().zip(&small).enumerate() {
         assert_eq!(a.2, b.2, "frame {f}: substeps");
         assert!(a.0 == b.0 && a.1 == b.1, "frame {f}: chunked state differs");
     }
     // Hybrid hashing (cell ids from the CPU for each frame's first substep) as well.
     let hybrid = falling(&["simulation.hashing=hybrid"]);
-    let a = driven(&ctx, &hybrid, 1000, 4);
-    let b = driven(&ctx, &hybrid, 2, 4);
+    let a = driven(&ctx, &hybrid, 1000, 3);
+    let b = driven(&ctx, &hybrid, 2, 3);
     for (f, (a, b)) in a.iter().zip(&b).enumerate() {
         assert!(a.0 == b.0 && a.1 == b.1 && a.2 == b.2, "hybrid frame {f}: chunked state differs");
     }

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 const SIGKILL: i32 = 9;
 const SIGTERM: i32 = 15;
-const FRAMES: u32 = 40;
+const FRAMES: u32 = 24;
 
 fn tidal() -> Command {
     Command::new(env!("CARGO_BIN_EXE_tidal"))
@@ -21,13 +21,16 @@ mod common;
 use common::{have, Rng};
 
 /// `tidal render tiny` with PLY and VTK caches, small and fast (120 fps: few substeps a frame).
+/// The cube is thrown down at 2 m/s: it lands at frame 14 (0.12 s), and the adaptive step
+/// shortens from 2 ms to 1.1 ms in the frames after (5 to 8 substeps a frame), which every
+/// resumed run goes through (as the cube's landing at frame 30 of the 40 frames it fell from rest).
 fn render(out: &Path, extra: &[&str]) -> Command {
     render_n(out, FRAMES, extra)
 }
 
 fn render_n(out: &Path, frames: u32, extra: &[&str]) -> Command {
     let mut cmd = tidal();
-    cmd.args(["render", "tiny", "--size", "48x48", "--set", "output.fps=120", "--progress", "plain"])
+    cmd.args(["render", "tiny", "--size", "48x48", "--set", "output.fps=120", "--set", "fluid[0].velocity=[0, -2, 0]", "--progress", "plain"])
         .args(["--frames", &frames.to_string(), "--export", "ply", "--export", "vtk", "--out"])
         .arg(out)
         .args(extra);

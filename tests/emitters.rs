@@ -276,10 +276,11 @@ fn the_same_scene_twice_gives_the_same_frames_on_the_gpu() {
 
 /// A run checkpointed while the count changes, cut short and resumed, rewrites the lost frames
 /// exactly as a clean run made them: the count, the next id and each emitter's progress are
-/// restored (CPU twins, and the GPU stages' buffers).
+/// restored (CPU twins, and the GPU stages' buffers). 600 particles: the count changes every
+/// frame (582, 567, ... 598 over the CPU run's 10 frames).
 #[test]
 fn checkpoint_and_resume_are_bit_identical_with_a_changing_count() {
-    for (backend, frames, every, particles) in [("cpu", 10u32, 4u32, "1500"), ("gpu", 4, 2, "600")] {
+    for (backend, frames, every, particles) in [("cpu", 10u32, 4u32, "600"), ("gpu", 4, 2, "600")] {
         let n = frames.to_string();
         let k = every.to_string();
         let mut args: Vec<String> = ["--frames", &n, "--particles", particles, "--set", &format!("simulation.backend=\"{backend}\"")].map(String::from).to_vec();

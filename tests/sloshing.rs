@@ -111,11 +111,13 @@ fn gpu_and_cpu_shake_the_tank_alike() {
 
 /// The picture: the camera stands still in the world while the tank moves, so the water is
 /// drawn displaced by the tank's motion. A tank moving 0.08 m each way with a 0.8 s period at
-/// 5 fps is at +A in frame 1 and at -A in frame 3: against the same tank at rest, the water's
-/// pixels (the depth pass's non-white ones) lie further right (the default camera looks from
-/// +x +z, so +x is to the right) in frame 1 and further left in frame 3. 0.08 m is about 5 of
-/// the 96 pixels here; at least 3 px each way is required (the water also sloshes inside the
-/// tank, towards the same side at these phases).
+/// 5 fps is at +A in frame 1 and at -A in frame 3: against frame 0 (t = 0, the tank at its rest
+/// position: the picture of the tank at rest, whose water keeps its centroid within 0.1 px over
+/// these frames, measured: 49.1, 49.2, 49.0, 49.0 px), the water's pixels (the depth pass's
+/// non-white ones) lie further right (the default camera looks from +x +z, so +x is to the
+/// right) in frame 1 and further left in frame 3. 0.08 m is about 5 of the 96 pixels here; at
+/// least 3 px each way is required (the water also sloshes inside the tank, towards the same
+/// side at these phases).
 #[test]
 fn the_water_is_drawn_where_the_tank_is() {
     let dir = tempfile::tempdir().unwrap();
@@ -153,8 +155,8 @@ fn the_water_is_drawn_where_the_tank_is() {
             .collect()
     };
     let shaken = centroids("shaken", "motion = { axis = [1, 0, 0], amplitude = 0.08, period = 0.8 }");
-    let still = centroids("still", "");
-    println!("water centroid x (px): shaken {shaken:.1?}, still {still:.1?}");
-    assert!(shaken[1] - still[1] >= 3.0, "frame 1 (+A): {} px against {} px at rest", shaken[1], still[1]);
-    assert!(still[3] - shaken[3] >= 3.0, "frame 3 (-A): {} px against {} px at rest", shaken[3], still[3]);
+    let rest = shaken[0];
+    println!("water centroid x (px): shaken {shaken:.1?}");
+    assert!(shaken[1] - rest >= 3.0, "frame 1 (+A): {} px against {rest} px at rest", shaken[1]);
+    assert!(rest - shaken[3] >= 3.0, "frame 3 (-A): {} px against {rest} px at rest", shaken[3]);
 }

@@ -38,19 +38,23 @@ fn inside(c: &Config, st: &GpuState) {
     assert!(ids.iter().enumerate().all(|(i, &id)| id == i as u32), "ids are a permutation: no particle lost or duplicated");
 }
 
+/// A 0.3 m deep column, 8 particles (0.16 m) wide: the depth sets the hydrostatic compression
+/// and the pressure profile; the width enters neither (the wall term makes the side layers
+/// interior like the rest). Measured as 15 particles wide before: mean density error 0.48%,
+/// max 1.37%, slope 11925 Pa/m; at this width 0.47%, 0.91%, 11783 Pa/m, in a third of the time.
 #[test]
 fn settled_column_keeps_rest_density_and_hydrostatic_pressure() {
     let ctx = ctx();
     let c = Config {
         min: [0.0; 3],
-        max: [0.3, 0.5, 0.3],
+        max: [0.16, 0.5, 0.16],
         spacing: 0.02,
         speed_of_sound: 20.0,
         viscosity: 0.05,
         surface_tension: 0.0,
         ..Default::default()
     };
-    let pos = lattice([0.0; 3], [0.3, 0.3, 0.3], c.spacing);
+    let pos = lattice([0.0; 3], [0.16, 0.3, 0.16], c.spacing);
     let n = pos.len();
     let (sim, st) = run(&ctx, &c, pos, 1500);
     inside(&c, &st);
@@ -231,8 +235,13 @@ fn surface_tension_rounds_a_weightless_cube() {
     // explicit, non-conservative eq. (5) force stays stable at this viscosity.
     let with = Config { surface_tension: 1.0, ..base };
     let without = Config { surface_tension: 0.0, ..Config { gravity: [0.0; 3], ..base } };
-    let (_, st_k) = run(&ctx, &with, cube.clone(), steps);
-    let (_, st_0) = run(&ctx, &without, cube, steps);
+    // The two runs are independent: one on a second device in a thread of its own (lavapipe
+    // runs a device's work on one core).
+    let (st_k, st_0) = std::thread::scope(|s| {
+        let other = s.spawn(|| run(&common::ctx(), &without, cube.clone(), steps).1);
+        let k = run(&ctx, &with, cube.clone(), steps).1;
+        (k, other.join().expect("the run without surface tension"))
+    });
     let (rk, r0) = (corner_ratio(&st_k), corner_ratio(&st_0));
     eprintln!("corner ratio: initial {initial:.3}, K>0 {rk:.3}, K=0 {r0:.3}");
     assert!(rk < initial - 0.15, "with surface tension the cube rounds up ({initial:.3} -> {rk:.3})");

@@ -44,15 +44,20 @@ fn mean_x(pos: &[[f32; 4]]) -> f64 {
     pos.iter().map(|p| f64::from(p[0])).sum::<f64>() / pos.len() as f64
 }
 
-/// The centre of mass's x after each of `frames` frames, on `backend`.
+/// The centre of mass's x after each of `frames` frames, on `backend`; with DFSPH capped at
+/// `common::MAX_ITERATIONS`, every frame's solves checked below the cap.
 fn run(scene: &Scene, frames: u32, backend: Backend) -> Vec<f64> {
     let ctx = common::ctx();
     let mut setup = SimSetup::from_scene(scene, ctx.max_binding()).unwrap();
     setup.backend = backend;
     let mut sim = Simulation::new(&ctx, &setup).unwrap();
+    let capped = scene.simulation.max_iterations == common::MAX_ITERATIONS;
     (0..frames)
-        .map(|_| {
+        .map(|f| {
             sim.advance_frame(&ctx).unwrap();
+            if capped {
+                common::assert_below_cap(sim.take_solver_stats_now(&ctx).unwrap(), &format!("{backend:?} frame {f}"));
+            }
             mean_x(&sim.read_state(&ctx).unwrap().pos)
         })
         .collect()
@@ -83,12 +88,17 @@ fn a_slowly_shaken_tank_tilts_its_surface_to_the_acceleration() {
 /// The GPU stages take the tank's phase per frame as the CPU twins do: the centre of mass of a
 /// hard-shaken coarse tank (0.5 g peak, starting at the peak acceleration) follows the same path
 /// on both backends within 1e-5 m (the GPU's `sin` and fused multiply-adds against the twin's;
-/// the shaking moves it by millimetres, checked against the same tank at rest).
+/// the shaking moves it by millimetres, checked against the same tank at rest). DFSPH capped at
+/// `common::MAX_ITERATIONS` for the GPU stages' sake (the solves take at most 8 iterations).
 #[test]
 fn gpu_and_cpu_shake_the_tank_alike() {
     let omega = std::f32::consts::TAU / T;
     let amplitude = 0.5 * 9.81 / (omega * omega);
-    let scene = |a: f32| tank(a, 0.01, 90.0);
+    let scene = |a: f32| {
+        let mut s = tank(a, 0.01, 90.0);
+        s.simulation.max_iterations = common::MAX_ITERATIONS;
+        s
+    };
     let cpu = run(&scene(amplitude), 4, Backend::Cpu);
     let gpu = run(&scene(amplitude), 4, Backend::Gpu);
     let still = run(&scene(0.0), 4, Backend::Cpu);
@@ -101,11 +111,13 @@ fn gpu_and_cpu_shake_the_tank_alike() {
 
 /// The picture: the camera stands still in the world while the tank moves, so the water is
 /// drawn displaced by the tank's motion. A tank moving 0.08 m each way with a 0.8 s period at
-/// 5 fps is at +A in frame 1 and at -A in frame 3: against the same tank at rest, the water's
-/// pixels (the depth pass's non-white ones) lie further right (the default camera looks from
-/// +x +z, so +x is to the right) in frame 1 and further left in frame 3. 0.08 m is about 5 of
-/// the 96 pixels here; at least 3 px each way is required (the water also sloshes inside the
-/// tank, towards the same side at these phases).
+/// 5 fps is at +A in frame 1 and at -A in frame 3: against frame 0 (t = 0, the tank at its rest
+/// position: the picture of the tank at rest, whose water keeps its centroid within 0.1 px over
+/// these frames, measured: 49.1, 49.2, 49.0, 49.0 px), the water's pixels (the depth pass's
+/// non-white ones) lie further right (the default camera looks from +x +z, so +x is to the
+/// right) in frame 1 and further left in frame 3. 0.08 m is about 5 of the 96 pixels here; at
+/// least 3 px each way is required (the water also sloshes inside the tank, towards the same
+/// side at these phases).
 #[test]
 fn the_water_is_drawn_where_the_tank_is() {
     let dir = tempfile::tempdir().unwrap();
@@ -143,8 +155,8 @@ fn the_water_is_drawn_where_the_tank_is() {
             .collect()
     };
     let shaken = centroids("shaken", "motion = { axis = [1, 0, 0], amplitude = 0.08, period = 0.8 }");
-    let still = centroids("still", "");
-    println!("water centroid x (px): shaken {shaken:.1?}, still {still:.1?}");
-    assert!(shaken[1] - still[1] >= 3.0, "frame 1 (+A): {} px against {} px at rest", shaken[1], still[1]);
-    assert!(still[3] - shaken[3] >= 3.0, "frame 3 (-A): {} px against {} px at rest", shaken[3], still[3]);
+    let rest = shaken[0];
+    println!("water centroid x (px): shaken {shaken:.1?}");
+    assert!(shaken[1] - rest >= 3.0, "frame 1 (+A): {} px against {rest} px at rest", shaken[1]);
+    assert!(rest - shaken[3] >= 3.0, "frame 3 (-A): {} px against {rest} px at rest", shaken[3]);
 }

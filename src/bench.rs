@@ -181,7 +181,7 @@ pub fn measure(ctx: &GpuContext, n: u32, frames: u32, width: u32, height: u32, m
     sim_names.extend(crate::sim::DFSPH_STAGES);
     // Emitters and drains (`--scene fountain`), moving and dynamic bodies (`--scene wave_tank`,
     // `--scene floating`) are step stages too.
-    sim_names.extend([crate::sim::Stage::Emitter, crate::sim::Stage::Drain, crate::sim::Stage::Motion, crate::sim::Stage::Rigid].map(|s| s.name()));
+    sim_names.extend([crate::sim::Stage::Emitter, crate::sim::Stage::Drain, crate::sim::Stage::Motion, crate::sim::Stage::Rigid, crate::sim::Stage::Contact].map(|s| s.name()));
     let means = stats.means();
     let is_step = |t: &crate::progress::StageTiming| sim_names.contains(&t.name.as_str());
     let is_render = |t: &crate::progress::StageTiming| !is_step(t) && t.clock == device_clock;

@@ -5,6 +5,7 @@
 
 pub mod anisotropy;
 pub mod cells;
+pub mod contact;
 pub mod cubic;
 pub mod dfsph;
 pub mod density;
@@ -367,6 +368,10 @@ impl CpuSim {
         if let Some(b) = self.bodies.as_mut().filter(|b| b.cfg.dynamic != 0) {
             rigid::rigid(p, b, &s.pos_s, &r, &kappa, &kappa_v, &mut self.solids);
             lap("rigid");
+            if contact::needed(b, &self.solids) {
+                contact::contact(p, b, &mut self.solids);
+                lap("contact");
+            }
         }
         let zero = vec![[0.0f32; 4]; vel.len()];
         let (next, f4) = integrate::integrate_solids(p, &self.solids, &s.pos_s, &vel, &zero, &s.id_s);

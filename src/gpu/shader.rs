@@ -54,6 +54,7 @@ pub const FILES: &[ShaderFile] = shader_files![
     "sim/pressure",
     "sim/motion",
     "sim/rigid",
+    "sim/contact",
     "sim/diffuse_common",
     "sim/diffuse_potential",
     "sim/diffuse_spawn",

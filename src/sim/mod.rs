@@ -25,6 +25,7 @@ pub mod normals;
 pub mod obstacle;
 pub mod pressure;
 pub mod ranges;
+pub mod contact;
 pub mod rigid;
 pub mod setup;
 pub mod solve;
@@ -72,6 +73,9 @@ pub enum Stage {
     // after the pressure solve; only in scenes that have them.
     Motion,
     Rigid,
+    // Rigid-rigid contact (sim/contact), after `rigid`, in scenes with a dynamic body and
+    // another primitive solid.
+    Contact,
 }
 
 impl Stage {
@@ -122,6 +126,7 @@ impl Stage {
             Stage::Drain => "drain",
             Stage::Motion => "motion",
             Stage::Rigid => "rigid",
+            Stage::Contact => "contact",
         }
     }
 }
@@ -293,7 +298,7 @@ impl Simulation {
             }))
         };
         let motion = match (&engine, &setup.bodies) {
-            (Engine::Gpu(_), Some(bo)) => Some((Box::new(motion::Motion::new(ctx, &buffers, &setup.params, bo)?), bo.clone())),
+            (Engine::Gpu(_), Some(bo)) => Some((Box::new(motion::Motion::new(ctx, &buffers, &setup.params, bo, &setup.obstacles.packed)?), bo.clone())),
             _ => None,
         };
         let diffuse_gpu = match (&engine, setup.diffuse) {
@@ -443,7 +448,7 @@ impl Simulation {
         if stage == Stage::Sort {
             k.sort.encode_clears(rec.encoder(), &self.buffers);
         }
-        if matches!(stage, Stage::Motion | Stage::Rigid) {
+        if matches!(stage, Stage::Motion | Stage::Rigid | Stage::Contact) {
             return Err(TidalError::Other(format!("internal: {} runs in controlled substeps only (encode_substeps)", stage.name())));
         }
         let iters = self.params.max_iterations;
@@ -469,7 +474,7 @@ impl Simulation {
             Stage::Integrate => k.integrate.dispatch(pass, n),
             Stage::Factor | Stage::Divergence | Stage::Nonpressure | Stage::Pressure => {}
             Stage::DiffusePotential | Stage::DiffuseSpawn | Stage::DiffuseAdvect | Stage::DiffuseCompact => {}
-            Stage::Emitter | Stage::Drain | Stage::Motion | Stage::Rigid => {}
+            Stage::Emitter | Stage::Drain | Stage::Motion | Stage::Rigid | Stage::Contact => {}
             },
         })
     }
@@ -539,7 +544,7 @@ impl Simulation {
             Stage::Integrate => k.integrate.dispatch_indirect(pass, args, p),
             Stage::Factor | Stage::Divergence | Stage::Nonpressure | Stage::Pressure => {}
             Stage::DiffusePotential | Stage::DiffuseSpawn | Stage::DiffuseAdvect | Stage::DiffuseCompact => {}
-            Stage::Emitter | Stage::Drain | Stage::Motion | Stage::Rigid => {}
+            Stage::Emitter | Stage::Drain | Stage::Motion | Stage::Rigid | Stage::Contact => {}
             },
         })
     }
@@ -614,6 +619,9 @@ impl Simulation {
                 if let (Stage::Integrate, Some((m, bo))) = (stage, &self.motion) {
                     if let Some(r) = &m.rigid {
                         r.encode(rec, bo.cfg.num_bodies)?;
+                    }
+                    if let Some(c) = &m.contact {
+                        c.encode(rec)?;
                     }
                 }
                 self.encode_stage_indirect(rec, k, *stage)?;

@@ -197,13 +197,14 @@ pub struct Motion {
     sort: super::sort::Sort,
     ranges: Kernel,
     pub rigid: Option<super::rigid::Rigid>,
+    pub contact: Option<super::contact::Contact>,
     nb: u32,
     num_bodies: u32,
     num_cells: u32,
 }
 
 impl Motion {
-    pub fn new(ctx: &GpuContext, b: &Buffers, p: &SimParams, bodies: &Bodies) -> Result<Motion> {
+    pub fn new(ctx: &GpuContext, b: &Buffers, p: &SimParams, bodies: &Bodies, solids: &crate::sim::obstacle::Solids) -> Result<Motion> {
         let nb = bodies.cfg.num_boundary;
         let n = u64::from(nb);
         let cells = u64::from(p.grid_dims[3]);
@@ -264,6 +265,7 @@ impl Motion {
         let ranges = Kernel::new(ctx, &Module::load(ctx, "sim/ranges")?, "main", &chain)?;
         let sort = super::sort::Sort::with(ctx, &chain, &bnd_count, &bnd_offset, &levels)?;
         let rigid = if bodies.cfg.dynamic != 0 { Some(super::rigid::Rigid::new(ctx, &mine)?) } else { None };
+        let contact = if crate::cpu::contact::needed(bodies, solids) { Some(super::contact::Contact::new(ctx, &mine)?) } else { None };
         Ok(Motion {
             body_cfg,
             bodies: list,
@@ -282,6 +284,7 @@ impl Motion {
             sort,
             ranges,
             rigid,
+            contact,
             nb,
             num_bodies: bodies.cfg.num_bodies,
             num_cells: p.grid_dims[3],

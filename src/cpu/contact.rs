@@ -72,7 +72,7 @@ fn wall(p: &SimParams, k: usize) -> Part {
     let ext = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(hi[2] - lo[2]);
     let a = k / 2;
     let mut x = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.5 * (lo[2] + hi[2])];
-    x[a] = if k % 2 == 0 { lo[a] - ext } else { hi[a] + ext };
+    x[a] = if k.is_multiple_of(2) { lo[a] - ext } else { hi[a] + ext };
     let mut half = [2.0 * ext; 3];
     half[a] = ext;
     Part { sphere: false, half, m: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], x, v: [0.0; 3], w: [0.0; 3], im: 0.0, ii: [0.0; 3], body: None }

@@ -22,7 +22,7 @@ use tidal::sim::{SimSetup, Simulation};
 #[test]
 fn bad_moving_obstacles_are_refused_naming_file_and_field() {
     let cases: &[(&str, &str, &str)] = &[
-        ("mesh", "obstacle[0].shape", "\"mesh\" cannot be a moving obstacle"),
+        ("mesh", "obstacle[0].shape", "\"mesh\" cannot be a dynamic obstacle"),
         ("keyframe_order", "obstacle[0].keyframe[1].time", "keyframe times must be strictly increasing"),
         ("zero_period", "obstacle[0].motion.period", "must be > 0"),
         ("motion_and_keyframe", "obstacle[0].motion", "not both"),
@@ -152,4 +152,91 @@ fn piston_wave_travels_at_the_shallow_water_speed() {
     eprintln!("crest track {crests:?}; speed {speed} m/s, amplitude {amp} m, sqrt(g (d + A)) = {want} m/s");
     assert!(amp > 0.005, "no wave: amplitude {amp}");
     assert!((speed - want).abs() < 0.1 * want, "crest speed {speed} m/s, want {want} m/s within 10%");
+}
+
+/// The cube [-1, 1]^3 as an OBJ (quads, triangulated by tobj).
+const CUBE_OBJ: &str = "v -1 -1 -1\nv 1 -1 -1\nv 1 1 -1\nv -1 1 -1\nv -1 -1 1\nv 1 -1 1\nv 1 1 1\nv -1 1 1\n\
+                        f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 4 8 7 3\nf 1 5 8 4\nf 2 3 7 6\n";
+
+/// A tank with a paddle pushed and turned by keyframes (0.12 m along x and 20 degrees about z
+/// in 0.2 s): a box, or the same box as a cube mesh scaled to its size (written to `dir`).
+fn turning_paddle(dir: &std::path::Path, mesh: bool, backend: &str) -> Scene {
+    std::fs::write(dir.join("cube.obj"), CUBE_OBJ).unwrap();
+    let shape = if mesh { "shape = \"mesh\"\nmesh = \"cube.obj\"\nscale = [0.02, 0.1, 0.05]\n" } else { "shape = \"box\"\nsize = [0.04, 0.2, 0.1]\n" };
+    let text = format!(
+        "name = \"turning\"\n[domain]\nmin = [0, 0, 0]\nmax = [0.4, 0.3, 0.1]\n\
+         [[fluid]]\nmin = [0.1, 0, 0]\nmax = [0.4, 0.1, 0.1]\n\
+         [[obstacle]]\n{shape}translation = [0.06, 0.12, 0.05]\n\
+         [[obstacle.keyframe]]\ntime = 0.0\n[[obstacle.keyframe]]\ntime = 0.2\ntranslation = [0.18, 0.12, 0.05]\nrotation = [0, 0, -20]\n\
+         [simulation]\nspacing = 0.02\nbackend = \"{backend}\"\n[output]\nfps = 50\n"
+    );
+    let path = dir.join(if mesh { "mesh.toml" } else { "box.toml" });
+    std::fs::write(&path, text).unwrap();
+    Scene::load(&path.to_string_lossy(), &[]).expect("scene")
+}
+
+/// A mesh can move: a cube mesh paddle scaled to a box's size and moved by the same keyframes
+/// (translation and rotation) is sampled on its own lattice like the moving box (the same
+/// boundary particles to 1e-6 m), follows the same poses, pushes the water as the box does (the
+/// particles agree to 1e-4 m after ten substeps: the projection reads the mesh's distance grid
+/// instead of the box's formula) and no particle is ever inside it (its distance grid read in
+/// its frame at the substep's end pose, as integrate projects, 1e-6 m). On the GPU the mesh
+/// paddle follows its CPU twin (tests/dfsph_gpu.rs's bounds, as `motion_gpu_matches_twin`).
+#[test]
+fn a_mesh_paddle_moves_like_the_box_paddle() {
+    let ctx = ctx();
+    let dir = tempfile::tempdir().unwrap();
+    let setup = |mesh: bool, backend: &str| SimSetup::from_scene(&turning_paddle(dir.path(), mesh, backend), ctx.max_binding()).unwrap();
+    let (ms, bs) = (setup(true, "cpu"), setup(false, "cpu"));
+    assert_eq!(ms.obstacles.boundary_counts, bs.obstacles.boundary_counts, "boundary particles per obstacle");
+    assert!(ms.obstacles.boundary_counts[0] >= 100, "{:?}", ms.obstacles.boundary_counts);
+    let db = ms.boundary.iter().zip(&bs.boundary).map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0f32, f32::max)).fold(0.0f32, f32::max);
+    assert!(db <= 1e-6, "the mesh's boundary particles lie {db} m from the box's");
+    assert_eq!(ms.pos.len(), bs.pos.len(), "the same fluid is cut out");
+    let (mut m, mut b) = (Simulation::new(&ctx, &ms).unwrap(), Simulation::new(&ctx, &bs).unwrap());
+    let inside = |sim: &Simulation, setup: &SimSetup, what: &str| {
+        let e: Vec<tidal::gpu::types::SolidGpu> = read_buffer(&ctx, &sim.buffers.solids, 1).unwrap();
+        let e = e[0];
+        let s = sim.read_state(&ctx).unwrap();
+        for x in &s.pos {
+            let dx = [x[0] - e.trans[0], x[1] - e.trans[1], x[2] - e.trans[2]];
+            let p = [e.m0, e.m1, e.m2].map(|r| r[0] * dx[0] + r[1] * dx[1] + r[2] * dx[2]);
+            let d = tidal::cpu::integrate::solid_distance(&e, &setup.obstacles.packed.sdf, p).0;
+            assert!(d >= -1e-6, "{what}: a particle at {x:?} is {} m inside the mesh paddle", -d);
+        }
+        (e, s)
+    };
+    m.begin_frame(&ctx).unwrap();
+    b.begin_frame(&ctx).unwrap();
+    for _ in 0..10 {
+        m.substep(&ctx).unwrap();
+        b.substep(&ctx).unwrap();
+        inside(&m, &ms, "cpu");
+    }
+    let (em, sm) = inside(&m, &ms, "cpu");
+    let eb: Vec<tidal::gpu::types::SolidGpu> = read_buffer(&ctx, &b.buffers.solids, 1).unwrap();
+    for k in 0..3 {
+        assert!((em.trans[k] - eb[0].trans[k]).abs() <= 1e-6 && (em.m0[k] - eb[0].m0[k]).abs() <= 1e-6, "the poses differ: {em:?} vs {:?}", eb[0]);
+    }
+    assert!(em.trans[0] > 0.07 && em.m0[1].abs() > 0.01, "the paddle moved and turned: {em:?}");
+    let sb = b.read_state(&ctx).unwrap();
+    assert_eq!(sm.ids, sb.ids);
+    let dx = sm.pos.iter().zip(&sb.pos).map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0f32, f32::max)).fold(0.0f32, f32::max);
+    eprintln!("boundary {:?}, mesh vs box water {dx} m, pose {:?}", ms.obstacles.boundary_counts, em.trans);
+    assert!(dx <= 1e-4, "mesh and box paddles' water differs by {dx} m");
+    assert!(sm.vel.iter().any(|v| v[0] > 0.05), "no particle was pushed");
+
+    let gs = setup(true, "gpu");
+    let mut g = Simulation::new(&ctx, &gs).unwrap();
+    assert!(!g.on_cpu());
+    g.begin_frame(&ctx).unwrap();
+    for _ in 0..10 {
+        g.substep(&ctx).unwrap();
+        inside(&g, &gs, "gpu");
+    }
+    let sg = g.read_state(&ctx).unwrap();
+    assert_eq!(sg.ids, sm.ids);
+    let dx = sg.pos.iter().zip(&sm.pos).map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0f32, f32::max)).fold(0.0f32, f32::max);
+    eprintln!("gpu vs cpu mesh water {dx} m");
+    assert!(dx <= 1e-5, "GPU and CPU mesh paddles' water differs by {dx} m");
 }

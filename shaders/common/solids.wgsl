@@ -131,6 +131,15 @@ struct Projected {
     v: vec3<f32>,
 }
 
+// Local to world rotation of a solid: R v = m0 v.x + m1 v.y + m2 v.z (m_k: rows of R^T).
+fn turn(e: Solid, v: vec3<f32>) -> vec3<f32> {
+    return vec3<f32>(
+        e.m0.x * v.x + e.m1.x * v.y + e.m2.x * v.z,
+        e.m0.y * v.x + e.m1.y * v.y + e.m2.y * v.z,
+        e.m0.z * v.x + e.m1.z * v.y + e.m2.z * v.z,
+    );
+}
+
 fn project_solids(x0: vec3<f32>, v0: vec3<f32>, restitution: f32) -> Projected {
     var x = x0;
     var v = v0;
@@ -143,7 +152,18 @@ fn project_solids(x0: vec3<f32>, v0: vec3<f32>, restitution: f32) -> Projected {
         var d = 0.0;
         var n = vec3<f32>(0.0);
         if (e.kind == KIND_GRID) {
-            let g = grid_distance(e, x);
+            // A moving (posed) mesh's grid is local: the projection runs in its frame.
+            let posed = e.moving != 0u;
+            var p = x;
+            if (posed) {
+                let dx = vec3<f32>(x.x - e.trans.x, x.y - e.trans.y, x.z - e.trans.z);
+                p = vec3<f32>(
+                    e.m0.x * dx.x + e.m0.y * dx.y + e.m0.z * dx.z,
+                    e.m1.x * dx.x + e.m1.y * dx.y + e.m1.z * dx.z,
+                    e.m2.x * dx.x + e.m2.y * dx.y + e.m2.z * dx.z,
+                );
+            }
+            let g = grid_distance(e, p);
             let len = sqrt(g.g.x * g.g.x + g.g.y * g.g.y + g.g.z * g.g.z);
             if (!(g.d < 0.0 && len > 0.0)) {
                 continue;
@@ -151,7 +171,7 @@ fn project_solids(x0: vec3<f32>, v0: vec3<f32>, restitution: f32) -> Projected {
             n = vec3<f32>(g.g.x / len, g.g.y / len, g.g.z / len);
             let eps = GRID_OVERSHOOT * e.dims.x;
             let t = g.d - eps;
-            var y = vec3<f32>(x.x - t * n.x, x.y - t * n.y, x.z - t * n.z);
+            var y = vec3<f32>(p.x - t * n.x, p.y - t * n.y, p.z - t * n.z);
             for (var it = 1u; it < GRID_STEPS; it++) {
                 let g2 = grid_distance(e, y);
                 let l2 = sqrt(g2.g.x * g2.g.x + g2.g.y * g2.g.y + g2.g.z * g2.g.z);
@@ -161,7 +181,13 @@ fn project_solids(x0: vec3<f32>, v0: vec3<f32>, restitution: f32) -> Projected {
                 let t2 = g2.d - eps;
                 y = vec3<f32>(y.x - t2 * (g2.g.x / l2), y.y - t2 * (g2.g.y / l2), y.z - t2 * (g2.g.z / l2));
             }
-            x = y;
+            if (posed) {
+                let w = turn(e, y);
+                x = vec3<f32>(e.trans.x + w.x, e.trans.y + w.y, e.trans.z + w.z);
+                n = turn(e, n);
+            } else {
+                x = y;
+            }
             d = 0.0;
         } else {
             let dx = vec3<f32>(x.x - e.trans.x, x.y - e.trans.y, x.z - e.trans.z);

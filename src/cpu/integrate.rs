@@ -191,7 +191,16 @@ pub fn project_solids(solids: &Solids, restitution: f32, x: &mut [f32; 3], v: &m
         let (d, n) = match e.kind {
             KIND_NONE => continue,
             KIND_GRID => {
-                let (d, g) = solid_distance(e, &solids.sdf, *x);
+                // A moving (posed) mesh's grid is local: the projection runs in its frame.
+                let posed = e.moving != 0;
+                let p = if posed {
+                    let dx = [x[0] - e.trans[0], x[1] - e.trans[1], x[2] - e.trans[2]];
+                    [e.m0, e.m1, e.m2].map(|r| r[0] * dx[0] + r[1] * dx[1] + r[2] * dx[2])
+                } else {
+                    *x
+                };
+                let turn = |y: [f32; 3]| [0, 1, 2].map(|a| e.m0[a] * y[0] + e.m1[a] * y[1] + e.m2[a] * y[2]);
+                let (d, g) = solid_distance(e, &solids.sdf, p);
                 let len = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
                 if !(d < 0.0 && len > 0.0) {
                     continue;
@@ -202,7 +211,7 @@ pub fn project_solids(solids: &Solids, restitution: f32, x: &mut [f32; 3], v: &m
                 // corners the interpolated gradient is not the exact normal, so up to GRID_STEPS.
                 let eps = GRID_OVERSHOOT * e.dims[0];
                 let t = d - eps;
-                let mut y = [x[0] - t * n[0], x[1] - t * n[1], x[2] - t * n[2]];
+                let mut y = [p[0] - t * n[0], p[1] - t * n[1], p[2] - t * n[2]];
                 for _ in 1..GRID_STEPS {
                     let (d2, g2) = solid_distance(e, &solids.sdf, y);
                     let l2 = (g2[0] * g2[0] + g2[1] * g2[1] + g2[2] * g2[2]).sqrt();
@@ -212,8 +221,14 @@ pub fn project_solids(solids: &Solids, restitution: f32, x: &mut [f32; 3], v: &m
                     let t2 = d2 - eps;
                     y = [y[0] - t2 * (g2[0] / l2), y[1] - t2 * (g2[1] / l2), y[2] - t2 * (g2[2] / l2)];
                 }
-                *x = y;
-                (0.0, n)
+                if posed {
+                    let w = turn(y);
+                    *x = [e.trans[0] + w[0], e.trans[1] + w[1], e.trans[2] + w[2]];
+                    (0.0, turn(n))
+                } else {
+                    *x = y;
+                    (0.0, n)
+                }
             }
             _ => {
                 let dx = [x[0] - e.trans[0], x[1] - e.trans[1], x[2] - e.trans[2]];

@@ -240,8 +240,12 @@ impl Obstacle {
             return Ok(());
         }
         let what = if self.dynamic { "a dynamic obstacle" } else { "a moving obstacle" };
-        if self.shape == ObstacleShape::Mesh {
-            return Err(c.err("shape", format!("\"mesh\" cannot be {what} (its distance grid is static); use box, sphere or cylinder")));
+        if self.shape == ObstacleShape::Mesh && self.dynamic {
+            return Err(c.err(
+                "shape",
+                "\"mesh\" cannot be a dynamic obstacle (tidal computes mass and inertia for boxes, spheres and cylinders); \
+                 use one of those, or move the mesh kinematically (`[obstacle.motion]`, `[obstacle.hinge]` or `[[obstacle.keyframe]]`)",
+            ));
         }
         if i >= MAX_MOVING {
             return Err(c.err("shape", format!("{what} must be among the first {MAX_MOVING} obstacles (this is obstacle {i})")));

@@ -88,6 +88,10 @@ pub struct Solid {
     pub rot: Mat3,
     pub trans: Vec3,
     pub slip: Slip,
+    /// A mesh given in its local frame (a moving mesh: its vertices, distance grid and
+    /// triangles are local, placed by `rot` and `trans`); a static mesh's are in world space
+    /// with the identity pose.
+    pub posed: bool,
 }
 
 /// Reads an OBJ (tobj; faces triangulated) from `bytes`; `name` is used in messages.
@@ -259,18 +263,19 @@ impl Solid {
             ObstacleShape::Mesh => {
                 let (name, bytes) = mesh_bytes(o, origin)?;
                 let mut m = super::mesh_file::load_mesh(&name, &bytes)?;
-                let (r, t) = (o.rotation_matrix(), Vec3::from(o.translation));
+                let (r, t) = if o.moves() { (Mat3::IDENTITY, Vec3::ZERO) } else { (o.rotation_matrix(), Vec3::from(o.translation)) };
                 for v in &mut m.verts {
                     *v = r * (*v * s) + t;
                 }
                 SolidKind::Mesh(Arc::new(m))
             }
         };
+        let posed = matches!(kind, SolidKind::Mesh(_)) && o.moves();
         let (rot, trans) = match kind {
-            SolidKind::Mesh(_) => (Mat3::IDENTITY, Vec3::ZERO),
+            SolidKind::Mesh(_) if !posed => (Mat3::IDENTITY, Vec3::ZERO),
             _ => (o.rotation_matrix(), Vec3::from(o.translation)),
         };
-        Ok(Solid { index, kind, rot, trans, slip: o.slip })
+        Ok(Solid { index, kind, rot, trans, slip: o.slip, posed })
     }
 
     /// The solids of a scene's obstacles (each already validated with the scene).
@@ -292,7 +297,14 @@ impl Solid {
             SolidKind::Mesh(m) => {
                 let lo = m.verts.iter().fold(Vec3::splat(f32::INFINITY), |a, v| a.min(*v));
                 let hi = m.verts.iter().fold(Vec3::splat(f32::NEG_INFINITY), |a, v| a.max(*v));
-                return (lo, hi);
+                if !self.posed {
+                    return (lo, hi);
+                }
+                let c = [self.rot.x_axis.abs(), self.rot.y_axis.abs(), self.rot.z_axis.abs()];
+                let half = 0.5 * (hi - lo);
+                let e = c[0] * half.x + c[1] * half.y + c[2] * half.z;
+                let centre = self.rot * (0.5 * (lo + hi)) + self.trans;
+                return (centre - e, centre + e);
             }
         };
         // |R| times the local half extents bounds the rotated box.
@@ -353,6 +365,16 @@ impl Solid {
     pub fn face_bit(&self) -> u32 {
         if self.slip == Slip::NoSlip { OBSTACLE_NO_SLIP_BIT } else { OBSTACLE_FREE_SLIP_BIT }
     }
+}
+
+/// The local lattice of a posed (moving) mesh, as `lattice_min`: per axis round(extent / s)
+/// points centred on the mesh's local bounds, as a moving box's own lattice (`candidates`), so
+/// its outermost layer lies s / 2 inside faces that bound it.
+pub fn posed_lattice_min(m: &TriMesh, s: f32) -> Vec3 {
+    let lo = m.verts.iter().fold(Vec3::splat(f32::INFINITY), |a, v| a.min(*v));
+    let hi = m.verts.iter().fold(Vec3::splat(f32::NEG_INFINITY), |a, v| a.max(*v));
+    let n = ((hi - lo) / s).round().max(Vec3::ONE);
+    0.5 * (lo + hi) - 0.5 * n * s
 }
 
 /// The fluid's global lattice along one axis: coordinate of index `i` (`min + (i + 1/2) s`,
@@ -622,7 +644,8 @@ impl Obstacles {
         let grids: Vec<Option<SdfGrid>> = solids
             .iter()
             .map(|so| match &so.kind {
-                SolidKind::Mesh(m) => Some(SdfGrid::of_mesh(m, lattice_min, s, band)),
+                // A posed (moving) mesh's grid is on a lattice of its local frame.
+                SolidKind::Mesh(m) => Some(SdfGrid::of_mesh(m, if so.posed { posed_lattice_min(m, s) } else { lattice_min }, s, band)),
                 _ => None,
             })
             .collect();
@@ -676,6 +699,10 @@ impl Obstacles {
     /// projection's, `cpu::integrate::solid_distance`).
     pub fn distance(&self, k: usize, x: Vec3) -> f32 {
         match &self.grids[k] {
+            Some(_) if self.solids[k].posed => {
+                let so = &self.solids[k];
+                crate::cpu::integrate::solid_distance(&self.packed.list[k], &self.packed.sdf, (so.rot.transpose() * (x - so.trans)).to_array()).0
+            }
             Some(_) => crate::cpu::integrate::solid_distance(&self.packed.list[k], &self.packed.sdf, x.to_array()).0,
             None => self.solids[k].analytic_distance(x),
         }
@@ -732,10 +759,17 @@ impl Obstacles {
             return v;
         }
         if let Some(g) = &self.grids[k] {
+            // A posed mesh's nodes are in its local frame, placed at its pose.
+            let so = &self.solids[k];
+            let base = match &so.kind {
+                SolidKind::Mesh(m) if so.posed => posed_lattice_min(m, s),
+                _ => lo,
+            };
             for j in 0..g.dims[1] {
                 for kz in 0..g.dims[2] {
                     for i in 0..g.dims[0] {
-                        v.push(g.node(lo, i, j, kz));
+                        let n = g.node(base, i, j, kz);
+                        v.push(if so.posed { so.rot * n + so.trans } else { n });
                     }
                 }
             }

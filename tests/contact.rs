@@ -1,6 +1,6 @@
 //! Rigid-rigid contact (stage `contact`, src/cpu/contact.rs): a heavy box dropped on another
-//! stays on it, a sphere dropped on a static pillar stays on it, and the stage on the GPU
-//! follows its twin.
+//! stays on it, a sphere dropped on a static pillar stays on it, two overlapping spheres part
+//! without gaining energy, and the stage on the GPU follows its twin.
 //!
 //! The scene is dry where the bodies are (a handful of fluid particles in a far corner keep the
 //! fluid stages running), so nothing but the contact keeps the bodies apart: without it the top
@@ -100,4 +100,44 @@ fn contact_gpu_follows_twin() {
     // The contact pushed B and the sphere out: both above what they sank into.
     assert!(c[1].trans[1] - 0.05 >= c[0].trans[1] + 0.075 - 1e-4, "B still inside A: {:?} {:?}", c[1].trans, c[0].trans);
     assert!(c[3].trans[1] - 0.04 >= 0.2 - 1e-4, "the sphere still inside the pillar: {:?}", c[3].trans);
+}
+
+/// Two equal spheres (radius 0.04 m, density 1000) released 2 mm inside each other in the air:
+/// the contact moves them apart by equal and opposite shares of the depth (equal masses: the
+/// centre of mass stays put) and gives them no velocity along the line of centres (they were not
+/// approaching: resolving an overlap adds no kinetic energy); they fall alike, and the GPU's
+/// sphere-sphere path follows the twin.
+#[test]
+fn overlapping_spheres_part_without_gaining_energy() {
+    let ctx = ctx();
+    let run = |backend: &str| {
+        let text = format!(
+            "name = \"pair\"\n[domain]\nmin = [0, 0, 0]\nmax = [0.5, 0.6, 0.5]\n\
+             [[fluid]]\nmin = [0, 0, 0]\nmax = [0.1, 0.05, 0.1]\n\
+             [[obstacle]]\nshape = \"sphere\"\nradius = 0.04\ntranslation = [0.2, 0.4, 0.3]\ndynamic = true\ndensity = 1000\n\
+             [[obstacle]]\nshape = \"sphere\"\nradius = 0.04\ntranslation = [0.278, 0.4, 0.3]\ndynamic = true\ndensity = 1000\n\
+             [simulation]\nspacing = 0.025\nbackend = \"{backend}\"\n[output]\nfps = 20\n"
+        );
+        let setup = SimSetup::from_scene(&Scene::from_toml_str(&text, "test", &[]).unwrap(), ctx.max_binding()).unwrap();
+        let mut sim = Simulation::new(&ctx, &setup).unwrap();
+        sim.begin_frame(&ctx).unwrap();
+        for _ in 0..3 {
+            sim.substep(&ctx).unwrap();
+        }
+        read_buffer::<SolidGpu>(&ctx, &sim.buffers.solids, 2).unwrap()
+    };
+    let (c, g) = (run("cpu"), run("gpu"));
+    eprintln!("cpu {:?} {:?}\n    {:?} {:?}", c[0].trans, c[0].vel, c[1].trans, c[1].vel);
+    let gap = (c[1].trans[0] - c[0].trans[0]) - 0.08;
+    assert!(gap >= -1e-5, "the spheres still overlap by {} m", -gap);
+    let centre = 0.5 * (c[0].trans[0] + c[1].trans[0]);
+    assert!((centre - 0.239).abs() <= 1e-6, "the centre of mass moved along x to {centre} m");
+    assert!(c[0].vel[0] == 0.0 && c[1].vel[0] == 0.0, "the overlap gave them velocity: {} and {} m/s", c[0].vel[0], c[1].vel[0]);
+    assert!((c[0].vel[1] - c[1].vel[1]).abs() <= 1e-6, "both fall alike: {} vs {}", c[0].vel[1], c[1].vel[1]);
+    for k in 0..2 {
+        for a in 0..3 {
+            assert!((g[k].trans[a] - c[k].trans[a]).abs() <= 1e-6, "sphere {k} position {a}: {} vs {}", g[k].trans[a], c[k].trans[a]);
+            assert!((g[k].vel[a] - c[k].vel[a]).abs() <= 1e-5, "sphere {k} velocity {a}: {} vs {}", g[k].vel[a], c[k].vel[a]);
+        }
+    }
 }

@@ -88,10 +88,11 @@ pub struct Solid {
     pub rot: Mat3,
     pub trans: Vec3,
     pub slip: Slip,
-    /// A mesh given in its local frame (a moving mesh: its vertices, distance grid and
-    /// triangles are local, placed by `rot` and `trans`); a static mesh's are in world space
-    /// with the identity pose.
-    pub posed: bool,
+    /// It moves (kinematic or dynamic, `Obstacle::moves`): its boundary particles are sampled on
+    /// a lattice of its own frame (`Obstacles::candidates`), and a mesh's vertices, triangles and
+    /// distance grid are local, placed by `rot` and `trans` (a static mesh's are in world space
+    /// with the identity pose).
+    pub moves: bool,
 }
 
 /// Reads an OBJ (tobj; faces triangulated) from `bytes`; `name` is used in messages.
@@ -270,12 +271,12 @@ impl Solid {
                 SolidKind::Mesh(Arc::new(m))
             }
         };
-        let posed = matches!(kind, SolidKind::Mesh(_)) && o.moves();
+        let moves = o.moves();
         let (rot, trans) = match kind {
-            SolidKind::Mesh(_) if !posed => (Mat3::IDENTITY, Vec3::ZERO),
+            SolidKind::Mesh(_) if !moves => (Mat3::IDENTITY, Vec3::ZERO),
             _ => (o.rotation_matrix(), Vec3::from(o.translation)),
         };
-        Ok(Solid { index, kind, rot, trans, slip: o.slip, posed })
+        Ok(Solid { index, kind, rot, trans, slip: o.slip, moves })
     }
 
     /// The solids of a scene's obstacles (each already validated with the scene).
@@ -290,27 +291,24 @@ impl Solid {
 
     /// World-space bounds, m.
     pub fn aabb(&self) -> (Vec3, Vec3) {
-        let local = match &self.kind {
-            SolidKind::Box { half } => *half,
-            SolidKind::Sphere { radius } => Vec3::splat(*radius),
-            SolidKind::Cylinder { radius, half_height } => Vec3::new(*radius, *half_height, *radius),
+        // The world centre and local half extents of a box that bounds the solid.
+        let (centre, local) = match &self.kind {
+            SolidKind::Box { half } => (self.trans, *half),
+            SolidKind::Sphere { radius } => (self.trans, Vec3::splat(*radius)),
+            SolidKind::Cylinder { radius, half_height } => (self.trans, Vec3::new(*radius, *half_height, *radius)),
             SolidKind::Mesh(m) => {
                 let lo = m.verts.iter().fold(Vec3::splat(f32::INFINITY), |a, v| a.min(*v));
                 let hi = m.verts.iter().fold(Vec3::splat(f32::NEG_INFINITY), |a, v| a.max(*v));
-                if !self.posed {
+                if !self.moves {
                     return (lo, hi);
                 }
-                let c = [self.rot.x_axis.abs(), self.rot.y_axis.abs(), self.rot.z_axis.abs()];
-                let half = 0.5 * (hi - lo);
-                let e = c[0] * half.x + c[1] * half.y + c[2] * half.z;
-                let centre = self.rot * (0.5 * (lo + hi)) + self.trans;
-                return (centre - e, centre + e);
+                (self.rot * (0.5 * (lo + hi)) + self.trans, 0.5 * (hi - lo))
             }
         };
         // |R| times the local half extents bounds the rotated box.
         let c = [self.rot.x_axis.abs(), self.rot.y_axis.abs(), self.rot.z_axis.abs()];
         let e = c[0] * local.x + c[1] * local.y + c[2] * local.z;
-        (self.trans - e, self.trans + e)
+        (centre - e, centre + e)
     }
 
     /// The primitives' signed distance at world point `x`, m (negative inside). Meshes: use
@@ -367,10 +365,10 @@ impl Solid {
     }
 }
 
-/// The local lattice of a posed (moving) mesh, as `lattice_min`: per axis round(extent / s)
+/// The local lattice of a moving mesh, as `lattice_min`: per axis round(extent / s)
 /// points centred on the mesh's local bounds, as a moving box's own lattice (`candidates`), so
 /// its outermost layer lies s / 2 inside faces that bound it.
-pub fn posed_lattice_min(m: &TriMesh, s: f32) -> Vec3 {
+pub fn moving_lattice_min(m: &TriMesh, s: f32) -> Vec3 {
     let lo = m.verts.iter().fold(Vec3::splat(f32::INFINITY), |a, v| a.min(*v));
     let hi = m.verts.iter().fold(Vec3::splat(f32::NEG_INFINITY), |a, v| a.max(*v));
     let n = ((hi - lo) / s).round().max(Vec3::ONE);
@@ -632,8 +630,6 @@ pub struct Obstacles {
     /// Fluid particles removed at setup because they were inside or within `s / 2` of a solid.
     pub removed: u64,
     pub packed: Solids,
-    /// Per solid: sampled on its own lattice (a moving box, `candidates`); set before `sample`.
-    pub fitted: Vec<bool>,
 }
 
 impl Obstacles {
@@ -644,8 +640,8 @@ impl Obstacles {
         let grids: Vec<Option<SdfGrid>> = solids
             .iter()
             .map(|so| match &so.kind {
-                // A posed (moving) mesh's grid is on a lattice of its local frame.
-                SolidKind::Mesh(m) => Some(SdfGrid::of_mesh(m, if so.posed { posed_lattice_min(m, s) } else { lattice_min }, s, band)),
+                // A moving mesh's grid is on a lattice of its local frame.
+                SolidKind::Mesh(m) => Some(SdfGrid::of_mesh(m, if so.moves { moving_lattice_min(m, s) } else { lattice_min }, s, band)),
                 _ => None,
             })
             .collect();
@@ -692,14 +688,14 @@ impl Obstacles {
             }
             packed.list.push(e);
         }
-        Obstacles { solids, grids, boundary_counts: Vec::new(), removed: 0, packed, fitted: Vec::new() }
+        Obstacles { solids, grids, boundary_counts: Vec::new(), removed: 0, packed }
     }
 
     /// Signed distance of solid `k` at `x`, m: analytic, or the grid's trilinear value (the
     /// projection's, `cpu::integrate::solid_distance`).
     pub fn distance(&self, k: usize, x: Vec3) -> f32 {
         match &self.grids[k] {
-            Some(_) if self.solids[k].posed => {
+            Some(_) if self.solids[k].moves => {
                 let so = &self.solids[k];
                 crate::cpu::integrate::solid_distance(&self.packed.list[k], &self.packed.sdf, (so.rot.transpose() * (x - so.trans)).to_array()).0
             }
@@ -737,7 +733,7 @@ impl Obstacles {
     }
 
     /// Lattice points in solid `k`'s bounds (grid nodes for a mesh), y outermost, then z, then x.
-    /// A moving box (`fitted`) gets its own lattice instead: spacing s in its local frame,
+    /// A moving box (`Solid::moves`) gets its own lattice instead: spacing s in its local frame,
     /// round(size / s) points per axis centred on it, so its outermost layer lies s / 2 inside
     /// every face (exactly when the size is a multiple of s) and the fluid, held about s from
     /// that layer, meets the box at its faces. (The global lattice can put a face on a node,
@@ -745,7 +741,7 @@ impl Obstacles {
     /// bottom s / 2 too deep.) Static solids keep the fluid's lattice, which the fluid starts on.
     fn candidates(&self, k: usize, lo: Vec3, _hi: Vec3, s: f32, _h: f32) -> Vec<Vec3> {
         let mut v = Vec::new();
-        if let (SolidKind::Box { half }, true) = (&self.solids[k].kind, self.fitted.get(k).copied().unwrap_or(false)) {
+        if let (SolidKind::Box { half }, true) = (&self.solids[k].kind, self.solids[k].moves) {
             let so = &self.solids[k];
             let n: Vec<i64> = (0..3).map(|a| ((2.0 * half[a] / s).round() as i64).max(1)).collect();
             let c = |a: usize, j: i64| ((j as f64 - (n[a] - 1) as f64 * 0.5) * f64::from(s)) as f32;
@@ -759,17 +755,17 @@ impl Obstacles {
             return v;
         }
         if let Some(g) = &self.grids[k] {
-            // A posed mesh's nodes are in its local frame, placed at its pose.
+            // A moving mesh's nodes are in its local frame, placed at its pose.
             let so = &self.solids[k];
             let base = match &so.kind {
-                SolidKind::Mesh(m) if so.posed => posed_lattice_min(m, s),
+                SolidKind::Mesh(m) if so.moves => moving_lattice_min(m, s),
                 _ => lo,
             };
             for j in 0..g.dims[1] {
                 for kz in 0..g.dims[2] {
                     for i in 0..g.dims[0] {
                         let n = g.node(base, i, j, kz);
-                        v.push(if so.posed { so.rot * n + so.trans } else { n });
+                        v.push(if so.moves { so.rot * n + so.trans } else { n });
                     }
                 }
             }

@@ -183,7 +183,6 @@ fn add_obstacles(scene: &Scene, h: f32, spacing: f32, boundary: &mut Vec<[f32; 4
     }
     let (lo, hi) = (glam::Vec3::from(scene.domain.min), glam::Vec3::from(scene.domain.max));
     let mut obst = Obstacles::build(Solid::of_scene(scene)?, lo, spacing, h);
-    obst.fitted = scene.obstacle.iter().map(|o| o.moves()).collect();
     boundary.extend(obst.sample(lo, hi, spacing, h));
     if let Some(i) = obst.boundary_counts.iter().position(|&c| c == 0) {
         return Err(scene.error(

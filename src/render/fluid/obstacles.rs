@@ -68,7 +68,7 @@ impl ObstacleLayer {
             .enumerate()
             .flat_map(|(k, s)| {
                 if moving(k) {
-                    let local = Solid { rot: glam::Mat3::IDENTITY, trans: glam::Vec3::ZERO, posed: false, ..s.clone() };
+                    let local = Solid { rot: glam::Mat3::IDENTITY, trans: glam::Vec3::ZERO, ..s.clone() };
                     triangles(&local, SEGMENTS).into_iter().map(|(p, n)| [p[0], p[1], p[2], n[0], n[1], n[2], f32::from_bits(k as u32)]).collect::<Vec<_>>()
                 } else {
                     triangles(s, SEGMENTS).into_iter().map(|(p, n)| [p[0], p[1], p[2], n[0], n[1], n[2], f32::from_bits(STATIC)]).collect()

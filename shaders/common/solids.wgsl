@@ -131,6 +131,16 @@ struct Projected {
     v: vec3<f32>,
 }
 
+// A world point in a solid's local frame: R^T (x - trans), p_k = m_k . (x - trans).
+fn to_local(e: Solid, x: vec3<f32>) -> vec3<f32> {
+    let dx = vec3<f32>(x.x - e.trans.x, x.y - e.trans.y, x.z - e.trans.z);
+    return vec3<f32>(
+        e.m0.x * dx.x + e.m0.y * dx.y + e.m0.z * dx.z,
+        e.m1.x * dx.x + e.m1.y * dx.y + e.m1.z * dx.z,
+        e.m2.x * dx.x + e.m2.y * dx.y + e.m2.z * dx.z,
+    );
+}
+
 // Local to world rotation of a solid: R v = m0 v.x + m1 v.y + m2 v.z (m_k: rows of R^T).
 fn turn(e: Solid, v: vec3<f32>) -> vec3<f32> {
     return vec3<f32>(
@@ -152,16 +162,11 @@ fn project_solids(x0: vec3<f32>, v0: vec3<f32>, restitution: f32) -> Projected {
         var d = 0.0;
         var n = vec3<f32>(0.0);
         if (e.kind == KIND_GRID) {
-            // A moving (posed) mesh's grid is local: the projection runs in its frame.
-            let posed = e.moving != 0u;
+            // A moving mesh's grid is local: the projection runs in its frame.
+            let moving = e.moving != 0u;
             var p = x;
-            if (posed) {
-                let dx = vec3<f32>(x.x - e.trans.x, x.y - e.trans.y, x.z - e.trans.z);
-                p = vec3<f32>(
-                    e.m0.x * dx.x + e.m0.y * dx.y + e.m0.z * dx.z,
-                    e.m1.x * dx.x + e.m1.y * dx.y + e.m1.z * dx.z,
-                    e.m2.x * dx.x + e.m2.y * dx.y + e.m2.z * dx.z,
-                );
+            if (moving) {
+                p = to_local(e, x);
             }
             let g = grid_distance(e, p);
             let len = sqrt(g.g.x * g.g.x + g.g.y * g.g.y + g.g.z * g.g.z);
@@ -181,7 +186,7 @@ fn project_solids(x0: vec3<f32>, v0: vec3<f32>, restitution: f32) -> Projected {
                 let t2 = g2.d - eps;
                 y = vec3<f32>(y.x - t2 * (g2.g.x / l2), y.y - t2 * (g2.g.y / l2), y.z - t2 * (g2.g.z / l2));
             }
-            if (posed) {
+            if (moving) {
                 let w = turn(e, y);
                 x = vec3<f32>(e.trans.x + w.x, e.trans.y + w.y, e.trans.z + w.z);
                 n = turn(e, n);
@@ -190,23 +195,12 @@ fn project_solids(x0: vec3<f32>, v0: vec3<f32>, restitution: f32) -> Projected {
             }
             d = 0.0;
         } else {
-            let dx = vec3<f32>(x.x - e.trans.x, x.y - e.trans.y, x.z - e.trans.z);
-            let p = vec3<f32>(
-                e.m0.x * dx.x + e.m0.y * dx.y + e.m0.z * dx.z,
-                e.m1.x * dx.x + e.m1.y * dx.y + e.m1.z * dx.z,
-                e.m2.x * dx.x + e.m2.y * dx.y + e.m2.z * dx.z,
-            );
-            let ins = primitive_inside(e, p);
+            let ins = primitive_inside(e, to_local(e, x));
             if (!(ins.d < 0.0)) {
                 continue;
             }
             d = ins.d;
-            let nl = ins.n;
-            n = vec3<f32>(
-                e.m0.x * nl.x + e.m1.x * nl.y + e.m2.x * nl.z,
-                e.m0.y * nl.x + e.m1.y * nl.y + e.m2.y * nl.z,
-                e.m0.z * nl.x + e.m1.z * nl.y + e.m2.z * nl.z,
-            );
+            n = turn(e, ins.n);
         }
         x = vec3<f32>(x.x - d * n.x, x.y - d * n.y, x.z - d * n.z);
         if (e.moving != 0u) {

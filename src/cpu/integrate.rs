@@ -183,6 +183,18 @@ pub const GRID_STEPS: u32 = 8;
 /// Where the grid projection aims: this fraction of a grid cell outside the surface.
 pub const GRID_OVERSHOOT: f32 = 1e-3;
 
+/// `R^T (x - trans)`: a world point in a solid's local frame (twin of `to_local` in
+/// shaders/common/solids.wgsl).
+fn to_local(e: &SolidGpu, x: [f32; 3]) -> [f32; 3] {
+    let dx = [x[0] - e.trans[0], x[1] - e.trans[1], x[2] - e.trans[2]];
+    [e.m0, e.m1, e.m2].map(|r| r[0] * dx[0] + r[1] * dx[1] + r[2] * dx[2])
+}
+
+/// `R v`: a local vector in world axes (twin of `turn` in shaders/common/solids.wgsl).
+fn turn(e: &SolidGpu, v: [f32; 3]) -> [f32; 3] {
+    [0, 1, 2].map(|a| e.m0[a] * v[0] + e.m1[a] * v[1] + e.m2[a] * v[2])
+}
+
 /// Twin of `project_solids` in shaders/common/solids.wgsl: moves `x` (m) out of every solid it
 /// is inside, in list order, to the surface along the outward normal, and reflects the inward
 /// normal part of `v` (m/s) with `restitution`.
@@ -191,15 +203,9 @@ pub fn project_solids(solids: &Solids, restitution: f32, x: &mut [f32; 3], v: &m
         let (d, n) = match e.kind {
             KIND_NONE => continue,
             KIND_GRID => {
-                // A moving (posed) mesh's grid is local: the projection runs in its frame.
-                let posed = e.moving != 0;
-                let p = if posed {
-                    let dx = [x[0] - e.trans[0], x[1] - e.trans[1], x[2] - e.trans[2]];
-                    [e.m0, e.m1, e.m2].map(|r| r[0] * dx[0] + r[1] * dx[1] + r[2] * dx[2])
-                } else {
-                    *x
-                };
-                let turn = |y: [f32; 3]| [0, 1, 2].map(|a| e.m0[a] * y[0] + e.m1[a] * y[1] + e.m2[a] * y[2]);
+                // A moving mesh's grid is local: the projection runs in its frame.
+                let moving = e.moving != 0;
+                let p = if moving { to_local(e, *x) } else { *x };
                 let (d, g) = solid_distance(e, &solids.sdf, p);
                 let len = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
                 if !(d < 0.0 && len > 0.0) {
@@ -221,22 +227,18 @@ pub fn project_solids(solids: &Solids, restitution: f32, x: &mut [f32; 3], v: &m
                     let t2 = d2 - eps;
                     y = [y[0] - t2 * (g2[0] / l2), y[1] - t2 * (g2[1] / l2), y[2] - t2 * (g2[2] / l2)];
                 }
-                if posed {
-                    let w = turn(y);
+                if moving {
+                    let w = turn(e, y);
                     *x = [e.trans[0] + w[0], e.trans[1] + w[1], e.trans[2] + w[2]];
-                    (0.0, turn(n))
+                    (0.0, turn(e, n))
                 } else {
                     *x = y;
                     (0.0, n)
                 }
             }
             _ => {
-                let dx = [x[0] - e.trans[0], x[1] - e.trans[1], x[2] - e.trans[2]];
-                let m = [e.m0, e.m1, e.m2];
-                let p = m.map(|r| r[0] * dx[0] + r[1] * dx[1] + r[2] * dx[2]);
-                let Some((d, nl)) = primitive_inside(e, p) else { continue };
-                let n = [0, 1, 2].map(|a| e.m0[a] * nl[0] + e.m1[a] * nl[1] + e.m2[a] * nl[2]);
-                (d, n)
+                let Some((d, nl)) = primitive_inside(e, to_local(e, *x)) else { continue };
+                (d, turn(e, nl))
             }
         };
         for a in 0..3 {

@@ -108,3 +108,9 @@ fn mat_mul(m: Mat, v: vec3<f32>) -> vec3<f32> {
 fn cross3(a: vec3<f32>, b: vec3<f32>) -> vec3<f32> {
     return vec3<f32>(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
 }
+
+// R diag(d) R^T v for the rotation m (a world inverse inertia applied to v: sim/rigid, sim/contact).
+fn world_diag(m: Mat, d: vec3<f32>, v: vec3<f32>) -> vec3<f32> {
+    let l = vec3<f32>(m.c0.x * v.x + m.c0.y * v.y + m.c0.z * v.z, m.c1.x * v.x + m.c1.y * v.y + m.c1.z * v.z, m.c2.x * v.x + m.c2.y * v.y + m.c2.z * v.z);
+    return mat_mul(m, vec3<f32>(d.x * l.x, d.y * l.y, d.z * l.z));
+}

@@ -44,11 +44,6 @@ fn dot3(a: vec3<f32>, b: vec3<f32>) -> f32 {
     return a.x * b.x + a.y * b.y + a.z * b.z;
 }
 
-fn world_diag(m: Mat, d: vec3<f32>, v: vec3<f32>) -> vec3<f32> {
-    let l = vec3<f32>(dot3(m.c0, v), dot3(m.c1, v), dot3(m.c2, v));
-    return mat_mul(m, vec3<f32>(d.x * l.x, d.y * l.y, d.z * l.z));
-}
-
 // The domain's wall k (x_min, x_max, y_min, ...) as a static box beyond its face, as deep and
 // as wide as the domain is large.
 fn wall(k: u32) -> Part {

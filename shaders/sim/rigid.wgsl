@@ -49,12 +49,6 @@ fn particle_force(xb: vec3<f32>) -> vec3<f32> {
     return f;
 }
 
-// R diag(d) R^T v for the rotation m.
-fn world_diag(m: Mat, d: vec3<f32>, v: vec3<f32>) -> vec3<f32> {
-    let l = vec3<f32>(m.c0.x * v.x + m.c0.y * v.y + m.c0.z * v.z, m.c1.x * v.x + m.c1.y * v.y + m.c1.z * v.z, m.c2.x * v.x + m.c2.y * v.y + m.c2.z * v.z);
-    return mat_mul(m, vec3<f32>(d.x * l.x, d.y * l.y, d.z * l.z));
-}
-
 @compute @workgroup_size(64)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
     let bi = wid.x;

@@ -15,7 +15,8 @@
 //! edge with no corner inside is missed); a cylinder collides as its bounding box. Meshes
 //! take no part (the fluid between them still pushes).
 
-use crate::cpu::motion::{cross3, mat_mul, quat_mat, set_solid, Bodies, MODE_DYNAMIC, V};
+use crate::cpu::motion::{cross3, quat_mat, set_solid, Bodies, MODE_DYNAMIC, V};
+use crate::cpu::rigid::{dot3, world_diag};
 use crate::gpu::types::SimParams;
 use crate::sim::obstacle::{Solids, KIND_BOX, KIND_CYLINDER, KIND_SPHERE};
 
@@ -27,10 +28,6 @@ pub const CONTACT_ITERATIONS: u32 = 4;
 /// a positive depth moves the bodies), so bodies at rest on each other stay in contact.
 pub const SLOP: f32 = 1.0e-4;
 
-fn dot3(a: V, b: V) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
 fn add(a: V, b: V) -> V {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
@@ -41,12 +38,6 @@ fn sub(a: V, b: V) -> V {
 
 fn scale(a: V, k: f32) -> V {
     [a[0] * k, a[1] * k, a[2] * k]
-}
-
-/// `R diag(d) R^T v` for the rotation columns `m` (the rigid stage's).
-fn world_diag(m: &[V; 3], d: V, v: V) -> V {
-    let l = [dot3(m[0], v), dot3(m[1], v), dot3(m[2], v)];
-    mat_mul(m, [d[0] * l[0], d[1] * l[1], d[2] * l[2]])
 }
 
 /// One solid as the contact sees it: a box (half extents) or a sphere (radius in `half[0]`),
@@ -119,12 +110,12 @@ fn to_world(p: &Part, l: V) -> V {
     add(p.x, add(add(scale(p.m[0], l[0]), scale(p.m[1], l[1])), scale(p.m[2], l[2])))
 }
 
-/// A contact: depth (m, > 0), unit normal from b to a, and the point (world).
+/// A contact: depth (m, > -SLOP), unit normal from b to a, and the point (world).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Hit {
-    pub depth: f32,
-    pub n: V,
-    pub x: V,
+struct Hit {
+    depth: f32,
+    n: V,
+    x: V,
 }
 
 /// Every corner of box `a` inside box `b`, in corner order: (depth, outward normal of b's
@@ -279,10 +270,9 @@ pub fn needed(bodies: &Bodies, solids: &Solids) -> bool {
     bodies.cfg.dynamic != 0 && prim >= 2
 }
 
-/// The whole stage; returns the contact points it resolved, in order (solid a, solid b, point).
-pub fn contact(p: &SimParams, bodies: &mut Bodies, solids: &mut Solids) -> Vec<(usize, usize, Hit)> {
+/// The whole stage.
+pub fn contact(p: &SimParams, bodies: &mut Bodies, solids: &mut Solids) {
     let (e, mu) = (bodies.cfg.restitution, bodies.cfg.friction);
-    let mut out = Vec::new();
     let n = solids.list.len() + 6;
     for _ in 0..CONTACT_ITERATIONS {
         for a in 0..n {
@@ -300,9 +290,7 @@ pub fn contact(p: &SimParams, bodies: &mut Bodies, solids: &mut Solids) -> Vec<(
                 resolve(&mut pa, &mut pc, &hs, e, mu);
                 store(bodies, solids, a, &pa);
                 store(bodies, solids, c, &pc);
-                out.extend(hs.iter().map(|h| (a, c, *h)));
             }
         }
     }
-    out
 }

@@ -12,7 +12,7 @@ use crate::sim::obstacle::{Solids, KIND_SPHERE};
 /// Threads per body of the GPU's reduction.
 pub const RIGID_WG: usize = 64;
 
-fn dot3(a: V, b: V) -> f32 {
+pub(crate) fn dot3(a: V, b: V) -> f32 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
@@ -29,7 +29,7 @@ pub fn particle_force(p: &SimParams, pos_s: &[[f32; 4]], ranges: &[[u32; 2]], ka
 }
 
 /// `R diag(d) R^T v` for the rotation columns `m`.
-fn world_diag(m: &[V; 3], d: V, v: V) -> V {
+pub(crate) fn world_diag(m: &[V; 3], d: V, v: V) -> V {
     let l = [dot3(m[0], v), dot3(m[1], v), dot3(m[2], v)];
     mat_mul(m, [d[0] * l[0], d[1] * l[1], d[2] * l[2]])
 }

@@ -190,7 +190,7 @@ fn a_mesh_paddle_moves_like_the_box_paddle() {
     let (ms, bs) = (setup(true, "cpu"), setup(false, "cpu"));
     assert_eq!(ms.obstacles.boundary_counts, bs.obstacles.boundary_counts, "boundary particles per obstacle");
     assert!(ms.obstacles.boundary_counts[0] >= 100, "{:?}", ms.obstacles.boundary_counts);
-    let db = ms.boundary.iter().zip(&bs.boundary).map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0f32, f32::max)).fold(0.0f32, f32::max);
+    let db = common::max_diff4(&ms.boundary, &bs.boundary, 3).0;
     assert!(db <= 1e-6, "the mesh's boundary particles lie {db} m from the box's");
     assert_eq!(ms.pos.len(), bs.pos.len(), "the same fluid is cut out");
     let (mut m, mut b) = (Simulation::new(&ctx, &ms).unwrap(), Simulation::new(&ctx, &bs).unwrap());
@@ -221,7 +221,7 @@ fn a_mesh_paddle_moves_like_the_box_paddle() {
     assert!(em.trans[0] > 0.07 && em.m0[1].abs() > 0.01, "the paddle moved and turned: {em:?}");
     let sb = b.read_state(&ctx).unwrap();
     assert_eq!(sm.ids, sb.ids);
-    let dx = sm.pos.iter().zip(&sb.pos).map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0f32, f32::max)).fold(0.0f32, f32::max);
+    let dx = common::max_diff4(&sm.pos, &sb.pos, 3).0;
     eprintln!("boundary {:?}, mesh vs box water {dx} m, pose {:?}", ms.obstacles.boundary_counts, em.trans);
     assert!(dx <= 1e-4, "mesh and box paddles' water differs by {dx} m");
     assert!(sm.vel.iter().any(|v| v[0] > 0.05), "no particle was pushed");
@@ -236,7 +236,7 @@ fn a_mesh_paddle_moves_like_the_box_paddle() {
     }
     let sg = g.read_state(&ctx).unwrap();
     assert_eq!(sg.ids, sm.ids);
-    let dx = sg.pos.iter().zip(&sm.pos).map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0f32, f32::max)).fold(0.0f32, f32::max);
+    let dx = common::max_diff4(&sg.pos, &sm.pos, 3).0;
     eprintln!("gpu vs cpu mesh water {dx} m");
     assert!(dx <= 1e-5, "GPU and CPU mesh paddles' water differs by {dx} m");
 }

@@ -477,7 +477,6 @@ fn configuration(root: &mut Obj, t: &mut Table, cx: &mut Cx) -> Result<(Config, 
     Ok((Config { sim, solver_wcsph, wcsph, density0 }, r))
 }
 
-
 /// `Configuration`'s time step: fixed (`cflMethod` 0) or adaptive (1, 2) into `[simulation]`.
 fn time_step(c: &mut Obj, sim: &mut Table, cx: &mut Cx) -> Result<()> {
     // SPlisHSPlasH's CFL step is cflFactor * 0.4 * diameter / v_max, tidal's is

@@ -2,7 +2,8 @@
 // the two-way coupling of dynamic bodies (Akinci et al. 2012), after the pressure solves. One
 // workgroup per body: each thread sums, over its share of the body's boundary particles (b =
 // start + t, start + t + RIGID_WG, ...), the reaction of the solves' pressure on b,
-// F_b = sum_i m (kappa_i + kappa_v_i) V grad W(x_i - x_b), and its torque about the centre;
+// F_b = sum_i m (kappa_i + kappa_v_i) V grad W(x_i - x_b), its part along the normals of the
+// nearest faces (surface_normal_part), and its torque about the centre;
 // a tree reduction in workgroup memory sums the threads' (no atomics); thread 0 then integrates
 // the body (semi-implicit Euler with gravity, the quaternion normalised), resolves its contact
 // with the domain walls, and writes its pose for the next substep and its solid's pose.
@@ -49,6 +50,48 @@ fn particle_force(xb: vec3<f32>) -> vec3<f32> {
     return f;
 }
 
+// Twin of cpu::rigid::surface_normal_part: the part of f along the normals of the body's faces
+// that fluid reaches xb through: the nearest (and those within s / 2 of it) and every face nearer
+// than h - s / 2 (a box's axes, a sphere's radius, a cylinder's radius in its cross section and
+// its axis).
+fn surface_normal_part(b: Body, xb: vec3<f32>, f: vec3<f32>) -> vec3<f32> {
+    let m = quat_mat(b.q);
+    let d = vec3<f32>(xb.x - b.x.x, xb.y - b.x.y, xb.z - b.x.z);
+    let l = vec3<f32>(dot3(m.c0, d), dot3(m.c1, d), dot3(m.c2, d));
+    let fl = vec3<f32>(dot3(m.c0, f), dot3(m.c1, f), dot3(m.c2, f));
+    let tol = 0.5 * params.spacing;
+    let reach = params.h - 0.5 * params.spacing;
+    var out = vec3<f32>(0.0);
+    if (b.range.z == 2u) {
+        let r = sqrt(dot3(l, l));
+        if (r > 0.0) {
+            let c = dot3(fl, l) / (r * r);
+            out = vec3<f32>(c * l.x, c * l.y, c * l.z);
+        }
+    } else if (b.range.z == 3u) {
+        let rho = sqrt(l.x * l.x + l.z * l.z);
+        let side = b.half.x - rho;
+        let cap = b.half.y - abs(l.y);
+        let near = min(side, cap);
+        if ((side <= near + tol || side < reach) && rho > 0.0) {
+            let c = (fl.x * l.x + fl.z * l.z) / (rho * rho);
+            out = vec3<f32>(c * l.x, 0.0, c * l.z);
+        }
+        if (cap <= near + tol || cap < reach) {
+            out.y = fl.y;
+        }
+    } else {
+        let e = vec3<f32>(b.half.x - abs(l.x), b.half.y - abs(l.y), b.half.z - abs(l.z));
+        let near = min(min(e.x, e.y), e.z);
+        for (var a = 0u; a < 3u; a++) {
+            if (e[a] <= near + tol || e[a] < reach) {
+                out[a] = fl[a];
+            }
+        }
+    }
+    return mat_mul(m, out);
+}
+
 @compute @workgroup_size(64)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
     let bi = wid.x;
@@ -62,7 +105,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid
         if (live) {
             for (var j = b.range.x + t; j < b.range.y; j += RIGID_WG) {
                 let xb = bnd_world[j].xyz;
-                let fb = particle_force(xb);
+                let fb = surface_normal_part(b, xb, particle_force(xb));
                 let r = vec3<f32>(xb.x - b.x.x, xb.y - b.x.y, xb.z - b.x.z);
                 let tb = cross3(r, fb);
                 f = vec3<f32>(f.x + fb.x, f.y + fb.y, f.z + fb.z);

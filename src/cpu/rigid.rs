@@ -1,13 +1,14 @@
 //! CPU twin of stage `rigid` (shaders/sim/rigid.wgsl, the same operations in the same order):
-//! per dynamic body, the fluid's pressure force and torque on its boundary particles summed as
+//! per dynamic body, the fluid's pressure force on its boundary particles (its part along the
+//! nearest faces' normals, `surface_normal_part`) and its torque, summed as
 //! the GPU's workgroup does (thread t sums particles start + t, start + t + RIGID_WG, ...; then
 //! a tree over the threads), the semi-implicit Euler step with gravity, and the wall contact.
 
 use crate::cpu::dfsph::grad_w;
 use crate::cpu::for_each_neighbour;
 use crate::cpu::motion::{cross3, mat_mul, quat_mat, quat_mul, quat_normalize, set_solid, Bodies, MODE_DYNAMIC, V};
-use crate::gpu::types::SimParams;
-use crate::sim::obstacle::{Solids, KIND_SPHERE};
+use crate::gpu::types::{BodyGpu, SimParams};
+use crate::sim::obstacle::{Solids, KIND_CYLINDER, KIND_SPHERE};
 
 /// Threads per body of the GPU's reduction.
 pub const RIGID_WG: usize = 64;
@@ -26,6 +27,51 @@ pub fn particle_force(p: &SimParams, pos_s: &[[f32; 4]], ranges: &[[u32; 2]], ka
         f = [f[0] - c * g[0], f[1] - c * g[1], f[2] - c * g[2]];
     });
     f
+}
+
+/// The part of a boundary particle's force `f` at `xb` along the normals of the body's faces
+/// that fluid can reach it through: the nearest face (and any within s / 2 of it, so an edge or
+/// corner particle of the outer layer keeps each of its faces), and every face nearer than
+/// `h - s / 2` (the fluid's first layer sits about s / 2 beyond a face). Normals: a box's axes, a
+/// sphere's radius, a cylinder's radius in its cross section and its axis for the caps. Pressure
+/// acts normal to a surface: a pair force's component along a face comes from the kernel
+/// smearing the hydrostatic gradient along it, and on a body's vertical faces those components
+/// add up to a spurious lift (docs/physics.md, "Buoyancy").
+pub fn surface_normal_part(p: &SimParams, b: &BodyGpu, xb: V, f: V) -> V {
+    let m = quat_mat(b.q);
+    let d = [xb[0] - b.x[0], xb[1] - b.x[1], xb[2] - b.x[2]];
+    let l = [dot3(m[0], d), dot3(m[1], d), dot3(m[2], d)];
+    let fl = [dot3(m[0], f), dot3(m[1], f), dot3(m[2], f)];
+    let tol = 0.5 * p.spacing;
+    let reach = p.h - 0.5 * p.spacing;
+    let mut out = [0.0f32; 3];
+    if b.range[2] == KIND_SPHERE {
+        let r = dot3(l, l).sqrt();
+        if r > 0.0 {
+            let c = dot3(fl, l) / (r * r);
+            out = [c * l[0], c * l[1], c * l[2]];
+        }
+    } else if b.range[2] == KIND_CYLINDER {
+        let rho = (l[0] * l[0] + l[2] * l[2]).sqrt();
+        let (side, cap) = (b.half[0] - rho, b.half[1] - l[1].abs());
+        let near = side.min(cap);
+        if (side <= near + tol || side < reach) && rho > 0.0 {
+            let c = (fl[0] * l[0] + fl[2] * l[2]) / (rho * rho);
+            out = [c * l[0], 0.0, c * l[2]];
+        }
+        if cap <= near + tol || cap < reach {
+            out[1] = fl[1];
+        }
+    } else {
+        let e = [b.half[0] - l[0].abs(), b.half[1] - l[1].abs(), b.half[2] - l[2].abs()];
+        let near = e[0].min(e[1]).min(e[2]);
+        for a in 0..3 {
+            if e[a] <= near + tol || e[a] < reach {
+                out[a] = fl[a];
+            }
+        }
+    }
+    mat_mul(&m, out)
 }
 
 /// `R diag(d) R^T v` for the rotation columns `m`.
@@ -47,7 +93,7 @@ pub fn body_force(p: &SimParams, bodies: &Bodies, bi: usize, pos_s: &[[f32; 4]],
             while j < end {
                 let w = bodies.world[j];
                 let xb = [w[0], w[1], w[2]];
-                let fb = particle_force(p, pos_s, ranges, kappa, kappa_v, xb);
+                let fb = surface_normal_part(p, b, xb, particle_force(p, pos_s, ranges, kappa, kappa_v, xb));
                 let r = [xb[0] - b.x[0], xb[1] - b.x[1], xb[2] - b.x[2]];
                 let tb = cross3(r, fb);
                 f = [f[0] + fb[0], f[1] + fb[1], f[2] + fb[2]];

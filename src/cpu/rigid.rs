@@ -1,6 +1,6 @@
 //! CPU twin of stage `rigid` (shaders/sim/rigid.wgsl, the same operations in the same order):
 //! per dynamic body, the fluid's pressure force on its boundary particles (its part along the
-//! nearest faces' normals, `surface_normal_part`) and its torque, summed as
+//! normals of the faces fluid reaches them through, `surface_normal_part`) and its torque, summed as
 //! the GPU's workgroup does (thread t sums particles start + t, start + t + RIGID_WG, ...; then
 //! a tree over the threads), the semi-implicit Euler step with gravity, and the wall contact.
 

@@ -147,6 +147,7 @@ fn rigid_gpu_follows_twin() {
 #[test]
 fn a_body_takes_the_pressure_force_along_its_surface_normals() {
     use bytemuck::Zeroable;
+    use tidal::cpu::motion::quat_mat;
     use tidal::cpu::rigid::surface_normal_part;
     use tidal::sim::obstacle::{KIND_BOX, KIND_CYLINDER, KIND_SPHERE};
     let mut p = tidal::gpu::types::SimParams::zeroed();
@@ -162,7 +163,8 @@ fn a_body_takes_the_pressure_force_along_its_surface_normals() {
     };
     let close = |a: [f32; 3], b: [f32; 3]| (0..3).all(|k| (a[k] - b[k]).abs() < 1e-6);
     let f = [1.0f32, 2.0, 3.0];
-    let at = |l: [f32; 3]| [1.0 + l[0], 2.0 + l[1], 3.0 + l[2]];
+    // The force at offset r (world axes) from the body's origin.
+    let part = |b: &tidal::gpu::types::BodyGpu, r: [f32; 3]| surface_normal_part(&p, b, &quat_mat(b.q), r, f);
     let one = [0.0, 0.0, 0.0, 1.0];
     let b = body(KIND_BOX, [0.1, 0.05, 0.1], one);
     for (l, want) in [
@@ -173,20 +175,20 @@ fn a_body_takes_the_pressure_force_along_its_surface_normals() {
         ([0.0875, 0.0, 0.0], [1.0, 0.0, 0.0]),
         ([-0.0875, 0.0375, 0.0875], f),
     ] {
-        let got = surface_normal_part(&p, &b, at(l), f);
+        let got = part(&b, l);
         assert!(close(got, want), "box at {l:?}: {got:?}, want {want:?}");
     }
-    let got = surface_normal_part(&p, &body(KIND_SPHERE, [0.1, 0.1, 0.1], one), at([0.0, 0.0, -0.09]), f);
+    let got = part(&body(KIND_SPHERE, [0.1, 0.1, 0.1], one), [0.0, 0.0, -0.09]);
     assert!(close(got, [0.0, 0.0, 3.0]), "sphere: {got:?}");
     let cyl = body(KIND_CYLINDER, [0.1, 0.2, 0.1], one);
-    let got = surface_normal_part(&p, &cyl, at([0.06, 0.0, 0.06]), f);
+    let got = part(&cyl, [0.06, 0.0, 0.06]);
     assert!(close(got, [2.0, 0.0, 2.0]), "cylinder side: {got:?}");
-    let got = surface_normal_part(&p, &cyl, at([0.0, 0.19, 0.0]), f);
+    let got = part(&cyl, [0.0, 0.19, 0.0]);
     assert!(close(got, [0.0, 2.0, 0.0]), "cylinder cap: {got:?}");
     // Turned a quarter about z: the box's local y is the world's -x.
     let h = std::f32::consts::FRAC_1_SQRT_2;
     let turned = body(KIND_BOX, [0.1, 0.05, 0.1], [0.0, 0.0, h, h]);
-    let got = surface_normal_part(&p, &turned, at([0.0375, 0.02, 0.01]), f);
+    let got = part(&turned, [0.0375, 0.02, 0.01]);
     assert!(close(got, [1.0, 0.0, 0.0]), "turned box: {got:?}");
 }
 

@@ -3,7 +3,7 @@
 // workgroup per body: each thread sums, over its share of the body's boundary particles (b =
 // start + t, start + t + RIGID_WG, ...), the reaction of the solves' pressure on b,
 // F_b = sum_i m (kappa_i + kappa_v_i) V grad W(x_i - x_b), its part along the normals of the
-// nearest faces (surface_normal_part), and its torque about the centre;
+// faces fluid reaches b through (surface_normal_part), and its torque about the centre;
 // a tree reduction in workgroup memory sums the threads' (no atomics); thread 0 then integrates
 // the body (semi-implicit Euler with gravity, the quaternion normalised), resolves its contact
 // with the domain walls, and writes its pose for the next substep and its solid's pose.
@@ -54,18 +54,17 @@ fn particle_force(xb: vec3<f32>) -> vec3<f32> {
 // that fluid reaches xb through: the nearest (and those within s / 2 of it) and every face nearer
 // than h - s / 2 (a box's axes, a sphere's radius, a cylinder's radius in its cross section and
 // its axis).
-fn surface_normal_part(b: Body, xb: vec3<f32>, f: vec3<f32>) -> vec3<f32> {
-    let m = quat_mat(b.q);
-    let d = vec3<f32>(xb.x - b.x.x, xb.y - b.x.y, xb.z - b.x.z);
-    let l = vec3<f32>(dot3(m.c0, d), dot3(m.c1, d), dot3(m.c2, d));
+// m: the body's rotation (once per body); r: the particle's offset from its origin, world axes.
+fn surface_normal_part(b: Body, m: Mat, r: vec3<f32>, f: vec3<f32>) -> vec3<f32> {
+    let l = vec3<f32>(dot3(m.c0, r), dot3(m.c1, r), dot3(m.c2, r));
     let fl = vec3<f32>(dot3(m.c0, f), dot3(m.c1, f), dot3(m.c2, f));
     let tol = 0.5 * params.spacing;
     let reach = params.h - 0.5 * params.spacing;
     var out = vec3<f32>(0.0);
     if (b.range.z == 2u) {
-        let r = sqrt(dot3(l, l));
-        if (r > 0.0) {
-            let c = dot3(fl, l) / (r * r);
+        let len = sqrt(dot3(l, l));
+        if (len > 0.0) {
+            let c = dot3(fl, l) / (len * len);
             out = vec3<f32>(c * l.x, c * l.y, c * l.z);
         }
     } else if (b.range.z == 3u) {
@@ -103,10 +102,11 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid
         let b = bodies[bi];
         live = b.info.x == MODE_DYNAMIC;
         if (live) {
+            let m = quat_mat(b.q);
             for (var j = b.range.x + t; j < b.range.y; j += RIGID_WG) {
                 let xb = bnd_world[j].xyz;
-                let fb = surface_normal_part(b, xb, particle_force(xb));
                 let r = vec3<f32>(xb.x - b.x.x, xb.y - b.x.y, xb.z - b.x.z);
+                let fb = surface_normal_part(b, m, r, particle_force(xb));
                 let tb = cross3(r, fb);
                 f = vec3<f32>(f.x + fb.x, f.y + fb.y, f.z + fb.z);
                 tq = vec3<f32>(tq.x + tb.x, tq.y + tb.y, tq.z + tb.z);

@@ -29,7 +29,7 @@ pub fn particle_force(p: &SimParams, pos_s: &[[f32; 4]], ranges: &[[u32; 2]], ka
     f
 }
 
-/// The part of a boundary particle's force `f` at `xb` along the normals of the body's faces
+/// The part of a boundary particle's force `f` (at offset `r`) along the normals of the body's faces
 /// that fluid can reach it through: the nearest face (and any within s / 2 of it, so an edge or
 /// corner particle of the outer layer keeps each of its faces), and every face nearer than
 /// `h - s / 2` (the fluid's first layer sits about s / 2 beyond a face). Normals: a box's axes, a
@@ -37,18 +37,19 @@ pub fn particle_force(p: &SimParams, pos_s: &[[f32; 4]], ranges: &[[u32; 2]], ka
 /// acts normal to a surface: a pair force's component along a face comes from the kernel
 /// smearing the hydrostatic gradient along it, and on a body's vertical faces those components
 /// add up to a spurious lift (docs/physics.md, "Buoyancy").
-pub fn surface_normal_part(p: &SimParams, b: &BodyGpu, xb: V, f: V) -> V {
-    let m = quat_mat(b.q);
-    let d = [xb[0] - b.x[0], xb[1] - b.x[1], xb[2] - b.x[2]];
-    let l = [dot3(m[0], d), dot3(m[1], d), dot3(m[2], d)];
+///
+/// `m`: the body's rotation columns (`quat_mat(b.q)`, once per body); `r`: the particle's offset
+/// from the body's origin, world axes (the torque's lever).
+pub fn surface_normal_part(p: &SimParams, b: &BodyGpu, m: &[V; 3], r: V, f: V) -> V {
+    let l = [dot3(m[0], r), dot3(m[1], r), dot3(m[2], r)];
     let fl = [dot3(m[0], f), dot3(m[1], f), dot3(m[2], f)];
     let tol = 0.5 * p.spacing;
     let reach = p.h - 0.5 * p.spacing;
     let mut out = [0.0f32; 3];
     if b.range[2] == KIND_SPHERE {
-        let r = dot3(l, l).sqrt();
-        if r > 0.0 {
-            let c = dot3(fl, l) / (r * r);
+        let len = dot3(l, l).sqrt();
+        if len > 0.0 {
+            let c = dot3(fl, l) / (len * len);
             out = [c * l[0], c * l[1], c * l[2]];
         }
     } else if b.range[2] == KIND_CYLINDER {
@@ -71,7 +72,7 @@ pub fn surface_normal_part(p: &SimParams, b: &BodyGpu, xb: V, f: V) -> V {
             }
         }
     }
-    mat_mul(&m, out)
+    mat_mul(m, out)
 }
 
 /// `R diag(d) R^T v` for the rotation columns `m`.
@@ -85,6 +86,7 @@ pub fn body_force(p: &SimParams, bodies: &Bodies, bi: usize, pos_s: &[[f32; 4]],
     use rayon::prelude::*;
     let b = &bodies.list[bi];
     let (start, end) = (b.range[0] as usize, b.range[1] as usize);
+    let m = quat_mat(b.q);
     let mut tile: Vec<(V, V)> = (0..RIGID_WG)
         .into_par_iter()
         .map(|t| {
@@ -93,8 +95,8 @@ pub fn body_force(p: &SimParams, bodies: &Bodies, bi: usize, pos_s: &[[f32; 4]],
             while j < end {
                 let w = bodies.world[j];
                 let xb = [w[0], w[1], w[2]];
-                let fb = surface_normal_part(p, b, xb, particle_force(p, pos_s, ranges, kappa, kappa_v, xb));
                 let r = [xb[0] - b.x[0], xb[1] - b.x[1], xb[2] - b.x[2]];
+                let fb = surface_normal_part(p, b, &m, r, particle_force(p, pos_s, ranges, kappa, kappa_v, xb));
                 let tb = cross3(r, fb);
                 f = [f[0] + fb[0], f[1] + fb[1], f[2] + fb[2]];
                 tq = [tq[0] + tb[0], tq[1] + tb[1], tq[2] + tb[2]];

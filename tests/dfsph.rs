@@ -142,7 +142,20 @@ fn assert_contained(t: &CpuSim, time: f64) {
 /// only exchanges K and U, stay far below that).
 #[test]
 fn dfsph_column_never_gains_energy() {
-    let mut run = Run::new(setup_of(&column(0.1, 12, 3), &[]));
+    column_energy(&[]);
+}
+
+/// The same column at a support of three spacings (about 110 lattice neighbours instead of 26):
+/// the Jacobi relaxation follows the support (`cpu::dfsph::pressure::relaxation`, 0.19 here); with
+/// the fixed 0.5 the solves diverged, and the energy rose tenfold within the first frame.
+#[test]
+fn dfsph_column_at_a_wider_support_never_gains_energy() {
+    column_energy(&["simulation.smoothing_ratio=3"]);
+}
+
+/// `dfsph_column_never_gains_energy` with scene overrides.
+fn column_energy(overrides: &[&str]) {
+    let mut run = Run::new(setup_of(&column(0.1, 12, 3), overrides));
     // The surge's front particles, alone and below rest density, reach the far wall's face when
     // the surge hits it (about 0.25 s): counted and reported, not yet prevented.
     run.touching_ok = true;

@@ -163,12 +163,12 @@ fn solve_update(i: u32) -> vec3<f32> {
     return dfsph_v0[i].xyz - dt * (d + boundary_pressure(ki, db));
 }
 
-// The Jacobi step of kappa for residual r: k <- max(0, k + DFSPH_OMEGA r alpha / dt^2)
-// (DFSPH_OMEGA: the prelude's cpu::dfsph::pressure::OMEGA).
+// The Jacobi step of kappa for residual r: k <- max(0, k + omega r alpha / dt^2), omega
+// = params.jacobi_omega (cpu::dfsph::pressure::relaxation).
 fn relax(i: u32, r: f32) {
     let dt = time_step();
     let step = dfsph_fa[i].y / (dt * dt);
-    dfsph_k[i] = max(dfsph_k[i] + DFSPH_OMEGA * r * step, 0.0);
+    dfsph_k[i] = max(dfsph_k[i] + params.jacobi_omega * r * step, 0.0);
 }
 
 // This workgroup's sum of `e` in the twin's tree order, into its partial (all threads call it).

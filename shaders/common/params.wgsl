@@ -24,7 +24,7 @@ struct Params {
     spacing: f32,
     artificial_viscosity: f32,
     tank_phase: f32,
-    _pad2: f32,
+    jacobi_omega: f32,
     solver: u32,
     st_model: u32,
     no_slip: u32,

@@ -115,7 +115,6 @@ pub fn prelude(workgroup_size: u32) -> String {
     s.push_str(&format!("const REDUCE_WG: u32 = {}u;\n", crate::cpu::dfsph::REDUCE_WG));
     s.push_str(&format!("const SLOT_PARTICLES: u32 = {}u;\n", crate::sim::timestep::SLOT_PARTICLES));
     s.push_str(&format!("const ST_AKINCI: u32 = {}u;\n", crate::gpu::types::ST_AKINCI));
-    s.push_str(&format!("const DFSPH_OMEGA: f32 = {:?};\n", crate::cpu::dfsph::pressure::OMEGA));
     s.push_str(&format!("const GRID_STEPS: u32 = {}u;\n", crate::cpu::integrate::GRID_STEPS));
     s.push_str(&format!("const GRID_OVERSHOOT: f32 = {:?};\n", crate::cpu::integrate::GRID_OVERSHOOT));
     s

@@ -90,7 +90,9 @@ gpu_struct! {
         /// Oscillating tank (`domain.motion`): the phase of its motion at the start of the
         /// frame, rad (written per frame; 0 without motion).
         pub tank_phase: f32,
-        pub _pad2: f32,
+        /// DFSPH: relaxation omega of both solves' Jacobi update (`cpu::dfsph::pressure::relaxation`;
+        /// 0.5 at `h <= 2 s`).
+        pub jacobi_omega: f32,
         /// The solver: `SOLVER_WCSPH` (0) or `SOLVER_DFSPH` (1).
         pub solver: u32,
         /// DFSPH surface tension: `ST_NONE` (0) or `ST_AKINCI` (2) (WCSPH uses `surface_tension` of eq. 5).

@@ -292,7 +292,7 @@ impl SimSetup {
             artificial_viscosity: sim.artificial_viscosity * sim.speed_of_sound * h,
             // Written per frame (`Simulation::encode_begin`).
             tank_phase: scene.domain.motion.map(|m| m.phase(0.0) as f32).unwrap_or(0.0),
-            _pad2: 0.0,
+            jacobi_omega: if dfsph { crate::cpu::dfsph::pressure::relaxation(sim.smoothing_ratio) } else { 0.0 },
             solver: if dfsph { SOLVER_DFSPH } else { SOLVER_WCSPH },
             st_model,
             no_slip: scene.domain.no_slip_faces() | obstacle_no_slip,

@@ -108,7 +108,7 @@ pub fn params(c: &Config, n: usize) -> (SimParams, [[f32; 4]; WALL_TABLE_LEN], u
         spacing: c.spacing,
         artificial_viscosity: 0.0,
         tank_phase: 0.0,
-        _pad2: 0.0,
+        jacobi_omega: 0.0,
         ..bytemuck::Zeroable::zeroed()
     };
     (p, kernel::wall_table(&p), substeps)
@@ -212,7 +212,7 @@ pub fn box_params(min: [f32; 3], max: [f32; 3], spacing: f32, ratio: f32, walls:
         spacing,
         artificial_viscosity: 0.0,
         tank_phase: 0.0,
-        _pad2: 0.0,
+        jacobi_omega: 0.0,
         ..bytemuck::Zeroable::zeroed()
     }
 }

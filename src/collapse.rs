@@ -28,10 +28,15 @@ pub const COLLAPSED_MEDIAN_DENSITY: f32 = 3.0;
 /// Collapsed readbacks in a row that stop the run.
 pub const STRIKES: u32 = 2;
 
-/// The keys that usually cause a collapse, for the messages.
+/// The keys that usually cause a WCSPH collapse, for the messages.
 pub const USUAL_KEYS: &str = "simulation.speed_of_sound (too low for the flow: keep it at least 10x the largest speed), \
 material.surface_tension or material.viscosity (too strong for the time step), simulation.gravity, or \
 simulation.dt_max / simulation.cfl (too large)";
+
+/// The same for DFSPH, which has no speed of sound: its solves must converge instead.
+pub const USUAL_KEYS_DFSPH: &str = "material.surface_tension or material.viscosity (too strong for the time step), \
+simulation.gravity, simulation.dt_max / simulation.cfl (too large), or simulation.max_iterations (too few for the solves \
+to converge: the summary's dfsph line shows how many they used)";
 
 /// Assesses positions (m) and `(rho, p)` of one readback, for a lattice spacing `spacing` (m)
 /// and rest density `rest` (kg/m^3).
@@ -72,11 +77,26 @@ pub fn describe(s: &CollapseStats) -> String {
 #[derive(Clone, Debug, Default)]
 pub struct Watch {
     strikes: u32,
+    /// The run uses DFSPH (the messages name its keys, `USUAL_KEYS_DFSPH`).
+    pub dfsph: bool,
     /// The first frame flagged, and what was seen.
     pub flagged: Option<(u32, String)>,
 }
 
 impl Watch {
+    /// A watch whose messages name the keys of `dfsph` (else WCSPH's).
+    pub fn new(dfsph: bool) -> Watch {
+        Watch { dfsph, ..Default::default() }
+    }
+
+    fn keys(&self) -> &'static str {
+        if self.dfsph {
+            USUAL_KEYS_DFSPH
+        } else {
+            USUAL_KEYS
+        }
+    }
+
     pub fn observe(&mut self, frame: u32, s: &CollapseStats) -> Result<()> {
         if s.level != CollapseLevel::Healthy && self.flagged.is_none() {
             self.flagged = Some((frame, describe(s)));
@@ -92,14 +112,15 @@ impl Watch {
         let what = if s.occupancy < COLLAPSED_OCCUPANCY { "piled onto a few points" } else { "compressed far beyond the rest density" };
         Err(TidalError::Other(format!(
             "frame {frame}: the particles collapsed ({what}): {}, at {STRIKES} readbacks in a row; the frames after this \
-             would be garbage, so the run stops (frames before {frame} are whole). This usually comes from {USUAL_KEYS}",
-            describe(s)
+             would be garbage, so the run stops (frames before {frame} are whole). This usually comes from {}",
+            describe(s),
+            self.keys()
         )))
     }
 
     /// The summary line when some readback was flagged.
     pub fn note(&self) -> Option<String> {
-        self.flagged.as_ref().map(|(f, d)| format!("health: particles crowded from frame {f} ({d}); check {USUAL_KEYS}"))
+        self.flagged.as_ref().map(|(f, d)| format!("health: particles crowded from frame {f} ({d}); check {}", self.keys()))
     }
 }
 

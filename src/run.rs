@@ -502,7 +502,7 @@ pub fn run(ctx: &GpuContext, mut job: RenderJob, events: &Sender<Event>, command
         // A resumed run's earlier frames are on disk; a --frame-range run counts its own.
         written: if job.resume { first } else { 0 },
         spacing: setup.spacing,
-        collapse: Default::default(),
+        collapse: crate::collapse::Watch::new(setup.params.solver == crate::gpu::types::SOLVER_DFSPH),
         first,
         checkpoints: use_ck.then(|| (ck_dir.clone(), Schedule::new(job.checkpoints, first))),
         range_start: job.plan.range.start,

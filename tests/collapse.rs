@@ -112,6 +112,12 @@ fn assess_tells_a_lattice_from_a_pile() {
     assert!(w.note().is_some_and(|n| n.contains("frame 3")));
     let e = w.observe(4, &s).unwrap_err().to_string();
     assert!(e.contains("frame 4") && e.contains("piled onto a few points"), "{e}");
+    assert!(e.contains("speed_of_sound"), "WCSPH's message names its speed of sound: {e}");
+    // DFSPH has no speed of sound: its message names the solves' iterations instead.
+    let mut w = Watch::new(true);
+    assert!(w.observe(3, &s).is_ok());
+    let e = w.observe(4, &s).unwrap_err().to_string();
+    assert!(e.contains("max_iterations") && !e.contains("speed_of_sound"), "{e}");
     // Compression of the bulk without crowding: suspect at 1.5x, collapsed at 4x.
     let s = assess(&pos, &vec![[1500.0, 0.0]; 1000], 0.1, 1000.0);
     assert_eq!(s.level, CollapseLevel::Suspect);

@@ -4,11 +4,8 @@
 
 #import common/solid
 
-const KIND_NONE: u32 = 0u;
-const KIND_BOX: u32 = 1u;
-const KIND_SPHERE: u32 = 2u;
-const KIND_CYLINDER: u32 = 3u;
-const KIND_GRID: u32 = 4u;
+// KIND_NONE, KIND_BOX, KIND_SPHERE, KIND_CYLINDER, KIND_GRID (the prelude): the shape kinds
+// of src/sim/obstacle.rs.
 // GRID_STEPS, GRID_OVERSHOOT (the prelude): Newton steps of the projection out of a grid, and
 // where it aims (that fraction of a cell outside the surface).
 

@@ -73,14 +73,14 @@ fn part(s: u32) -> Part {
     p.ok = true;
     p.sphere = false;
     switch e.kind {
-        case 1u: {
+        case KIND_BOX: {
             p.half = e.dims.xyz;
         }
-        case 2u: {
+        case KIND_SPHERE: {
             p.sphere = true;
             p.half = vec3<f32>(e.dims.x, e.dims.x, e.dims.x);
         }
-        case 3u: {
+        case KIND_CYLINDER: {
             p.half = vec3<f32>(e.dims.x, e.dims.y, e.dims.x);
         }
         default: {

@@ -61,13 +61,13 @@ fn surface_normal_part(b: Body, m: Mat, r: vec3<f32>, f: vec3<f32>) -> vec3<f32>
     let tol = 0.5 * params.spacing;
     let reach = params.h - 0.5 * params.spacing;
     var out = vec3<f32>(0.0);
-    if (b.range.z == 2u) {
+    if (b.range.z == KIND_SPHERE) {
         let len = sqrt(dot3(l, l));
         if (len > 0.0) {
             let c = dot3(fl, l) / (len * len);
             out = vec3<f32>(c * l.x, c * l.y, c * l.z);
         }
-    } else if (b.range.z == 3u) {
+    } else if (b.range.z == KIND_CYLINDER) {
         let rho = sqrt(l.x * l.x + l.z * l.z);
         let side = b.half.x - rho;
         let cap = b.half.y - abs(l.y);
@@ -164,7 +164,7 @@ fn integrate_body(bi: u32, force: vec3<f32>, torque: vec3<f32>) {
         for (var c = 0u; c < 8u; c++) {
             var l = vec3<f32>(select(-b.half.x, b.half.x, (c & 1u) != 0u), select(-b.half.y, b.half.y, (c & 2u) != 0u), select(-b.half.z, b.half.z, (c & 4u) != 0u));
             var r = mat_mul(m, l);
-            if (b.range.z == 2u) {
+            if (b.range.z == KIND_SPHERE) {
                 r = vec3<f32>(0.0);
                 r[a] = -sgn * b.half.x;
             }

@@ -116,6 +116,12 @@ pub fn prelude(workgroup_size: u32) -> String {
     s.push_str(&format!("const SLOT_PARTICLES: u32 = {}u;\n", crate::sim::timestep::SLOT_PARTICLES));
     s.push_str(&format!("const ST_AKINCI: u32 = {}u;\n", crate::gpu::types::ST_AKINCI));
     s.push_str(&format!("const GRID_STEPS: u32 = {}u;\n", crate::cpu::integrate::GRID_STEPS));
+    {
+        use crate::sim::obstacle::{KIND_BOX, KIND_CYLINDER, KIND_GRID, KIND_NONE, KIND_SPHERE};
+        for (name, k) in [("NONE", KIND_NONE), ("BOX", KIND_BOX), ("SPHERE", KIND_SPHERE), ("CYLINDER", KIND_CYLINDER), ("GRID", KIND_GRID)] {
+            s.push_str(&format!("const KIND_{name}: u32 = {k}u;\n"));
+        }
+    }
     s.push_str(&format!("const GRID_OVERSHOOT: f32 = {:?};\n", crate::cpu::integrate::GRID_OVERSHOOT));
     s
 }

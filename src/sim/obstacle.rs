@@ -38,7 +38,7 @@ use crate::scene::Slip;
 pub const OBSTACLE_NO_SLIP_BIT: u32 = 64;
 pub const OBSTACLE_FREE_SLIP_BIT: u32 = 128;
 
-/// `SolidGpu::kind` values (`KIND_*` in shaders/common/solids.wgsl).
+/// `SolidGpu::kind` values (the shaders' prelude declares them as `KIND_*`, `gpu::shader`).
 pub const KIND_NONE: u32 = 0;
 pub const KIND_BOX: u32 = 1;
 pub const KIND_SPHERE: u32 = 2;

@@ -12,6 +12,7 @@
 
 use rayon::prelude::*;
 
+use crate::cpu::cubic;
 use crate::cpu::dfsph::{density_rate, reduce_sum, solve_update, Boundary, SolveResult};
 use crate::gpu::types::SimParams;
 
@@ -26,7 +27,6 @@ pub const OMEGA: f32 = 0.5;
 /// sum_r |grad W(r)|^2` (r over the lattice neighbours within h). It is sampled on a grid of
 /// `q` over `[0, pi]^3` (|S(q)|^2 is even along each axis and 2 pi periodic). f64.
 pub fn jacobi_lambda_max(ratio: f32) -> f64 {
-    let ratio = f64::from(ratio);
     let reach = ratio.ceil() as i32;
     let mut nb: Vec<([f64; 3], [f64; 3])> = Vec::new();
     for i in -reach..=reach {
@@ -34,13 +34,11 @@ pub fn jacobi_lambda_max(ratio: f32) -> f64 {
             for k in -reach..=reach {
                 let r = [f64::from(i), f64::from(j), f64::from(k)];
                 let d = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
-                let q = d / ratio;
-                if d == 0.0 || q >= 1.0 {
-                    continue;
+                // grad W(r) = g r, in units of the spacing; the normalisation cancels in lambda.
+                let g = f64::from(cubic::grad_factor(ratio, 1.0, d as f32));
+                if g != 0.0 {
+                    nb.push((r, [g * r[0], g * r[1], g * r[2]]));
                 }
-                // dW/dr of the cubic spline up to its constant factor (`cpu::cubic::grad_factor`).
-                let dw = if q <= 0.5 { 6.0 * (3.0 * q * q - 2.0 * q) } else { -6.0 * (1.0 - q) * (1.0 - q) };
-                nb.push((r, [dw * r[0] / d, dw * r[1] / d, dw * r[2] / d]));
             }
         }
     }

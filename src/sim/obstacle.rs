@@ -633,6 +633,16 @@ pub struct Obstacles {
 }
 
 impl Obstacles {
+    /// The face bits the no-slip obstacles add to `SimParams::no_slip`: `OBSTACLE_NO_SLIP_BIT`
+    /// when any obstacle is no-slip, else 0.
+    pub fn no_slip_bits(&self) -> u32 {
+        if self.solids.iter().any(|s| s.face_bit() == OBSTACLE_NO_SLIP_BIT) {
+            OBSTACLE_NO_SLIP_BIT
+        } else {
+            0
+        }
+    }
+
     /// The solids, their grids and the GPU list for lattice `lattice_min` / spacing `s` and
     /// support radius `h`.
     pub fn build(solids: Vec<Solid>, lattice_min: Vec3, s: f32, h: f32) -> Obstacles {

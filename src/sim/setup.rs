@@ -6,7 +6,7 @@ use crate::error::Result;
 use crate::gpu::types::{SimParams, StepCfg, SOLVER_DFSPH, SOLVER_WCSPH, ST_AKINCI, ST_NONE, WALL_TABLE_LEN};
 use crate::scene::{Backend, Hashing, Scene, Solver, SurfaceTensionModel};
 use crate::sim::boundary;
-use crate::sim::obstacle::{Obstacles, Solid, OBSTACLE_NO_SLIP_BIT};
+use crate::sim::obstacle::{Obstacles, Solid};
 
 #[derive(Clone, Debug)]
 pub struct SimSetup {
@@ -231,6 +231,23 @@ impl SimSetup {
         ))
     }
 
+    /// The fluid sampled, and for DFSPH the walls' and obstacles' boundary particles (obstacles
+    /// remove the fluid particles they cover), the obstacles, and the moving and floating bodies
+    /// among them (their solids marked moving).
+    fn sample_with_solids(scene: &Scene, h: f32, spacing: f32, dfsph: bool) -> Result<(crate::scene::Sampled, Vec<[f32; 4]>, Obstacles, Option<crate::cpu::motion::Bodies>)> {
+        let mut sampled = scene.sample();
+        if !dfsph {
+            return Ok((sampled, Vec::new(), Obstacles::default(), None));
+        }
+        let mut boundary = boundary_particles(scene, h, spacing);
+        let mut obstacles = add_obstacles(scene, h, spacing, &mut boundary, &mut sampled)?;
+        let bodies = crate::sim::motion::build(scene, &obstacles, &boundary);
+        for b in bodies.iter().flat_map(|b| &b.list) {
+            obstacles.packed.list[b.info[3] as usize].moving = 1;
+        }
+        Ok((sampled, boundary, obstacles, bodies))
+    }
+
     /// Builds the parameters and samples the particles; `max_binding` is the device's
     /// largest storage buffer binding (bytes); a scene that does not fit is a scene error.
     pub fn from_scene(scene: &Scene, max_binding: u64) -> Result<SimSetup> {
@@ -248,22 +265,10 @@ impl SimSetup {
         // Each solver's density kernel gives the lattice its rest density exactly.
         let mass = if dfsph { cubic::lattice_mass(mat.rest_density, spacing, h) } else { kernel::lattice_mass(mat.rest_density, spacing, h) };
         let (cubic_k, cubic_l) = cubic::cubic_consts(h);
-        let mut boundary = if dfsph { boundary_particles(scene, h, spacing) } else { Vec::new() };
-        let st_model = match (sim.solver, mat.surface_tension_model) {
-            (_, SurfaceTensionModel::None) => ST_NONE,
-            (Solver::Dfsph, _) => ST_AKINCI,
-            (Solver::Wcsph, _) => crate::gpu::types::ST_PAPER,
-        };
-        let mut sampled = scene.sample();
-        let mut obstacles = if dfsph { add_obstacles(scene, h, spacing, &mut boundary, &mut sampled)? } else { Obstacles::default() };
-        let bodies = if dfsph { crate::sim::motion::build(scene, &obstacles, &boundary) } else { None };
-        for b in bodies.iter().flat_map(|b| &b.list) {
-            obstacles.packed.list[b.info[3] as usize].moving = 1;
-        }
-        let obstacle_no_slip = if obstacles.solids.iter().any(|s| s.face_bit() == OBSTACLE_NO_SLIP_BIT) { OBSTACLE_NO_SLIP_BIT } else { 0 };
+        let st_model = st_model(scene);
+        let (sampled, boundary, obstacles, bodies) = Self::sample_with_solids(scene, h, spacing, dfsph)?;
         let n = sampled.pos.len() as u32;
-        // Obstacles may have removed particles: the emitters' share is added to the count left.
-        let capacity = (scene.max_particles() - scene.particle_count() as u64 + u64::from(n)).max(u64::from(n)).min(u64::from(u32::MAX)) as u32;
+        let capacity = capacity(scene, n);
         let params = SimParams {
             domain_min: [scene.domain.min[0], scene.domain.min[1], scene.domain.min[2], 0.0],
             domain_max: [scene.domain.max[0], scene.domain.max[1], scene.domain.max[2], 0.0],
@@ -295,7 +300,7 @@ impl SimSetup {
             jacobi_omega: if dfsph { crate::cpu::dfsph::pressure::relaxation(sim.smoothing_ratio) } else { 0.0 },
             solver: if dfsph { SOLVER_DFSPH } else { SOLVER_WCSPH },
             st_model,
-            no_slip: scene.domain.no_slip_faces() | obstacle_no_slip,
+            no_slip: scene.domain.no_slip_faces() | obstacles.no_slip_bits(),
             num_boundary: boundary.len() as u32,
             cubic_k,
             cubic_l,
@@ -305,13 +310,7 @@ impl SimSetup {
             max_iterations: sim.max_iterations,
             div_neighbours: boundary::divergence_neighbours(h, spacing),
             xsph: sim.xsph,
-            tank_accel: match scene.domain.motion {
-                Some(m) => {
-                    let a = m.peak_acceleration();
-                    [a[0], a[1], a[2], m.omega() as f32]
-                }
-                None => [0.0; 4],
-            },
+            tank_accel: tank_accel(scene),
         };
         Ok(SimSetup {
             step: step_plan(scene, &params, substeps),
@@ -324,15 +323,47 @@ impl SimSetup {
             substeps,
             spacing,
             diffuse: crate::sim::diffuse::DiffuseParams::from_scene(scene),
-            // The CPU hashing hands cell ids to the GPU stages, so it needs them.
-            backend: match (scene.simulation.backend, scene.simulation.hashing) {
-                (Backend::Auto, Hashing::Hybrid | Hashing::Auto) => Backend::Gpu,
-                (b, _) => b,
-            },
+            backend: backend(scene),
             tank: scene.domain.motion,
             flow: crate::sim::emitter::Flow::from_scene(scene, n, capacity),
             capacity,
             bodies,
         })
     }
+}
+
+/// `SimParams::st_model` of the scene's solver and surface-tension model.
+fn st_model(scene: &Scene) -> u32 {
+    match (scene.simulation.solver, scene.material.surface_tension_model) {
+        (_, SurfaceTensionModel::None) => ST_NONE,
+        (Solver::Dfsph, _) => ST_AKINCI,
+        (Solver::Wcsph, _) => crate::gpu::types::ST_PAPER,
+    }
+}
+
+/// `SimParams::tank_accel`: an oscillating tank's peak inertial acceleration and angular
+/// frequency, zero without motion.
+fn tank_accel(scene: &Scene) -> [f32; 4] {
+    match scene.domain.motion {
+        Some(m) => {
+            let a = m.peak_acceleration();
+            [a[0], a[1], a[2], m.omega() as f32]
+        }
+        None => [0.0; 4],
+    }
+}
+
+/// The backend the run steps on: the CPU hashing hands cell ids to the GPU stages, so under
+/// `auto` it needs them.
+fn backend(scene: &Scene) -> Backend {
+    match (scene.simulation.backend, scene.simulation.hashing) {
+        (Backend::Auto, Hashing::Hybrid | Hashing::Auto) => Backend::Gpu,
+        (b, _) => b,
+    }
+}
+
+/// The particle capacity for `n` sampled particles: obstacles may have removed some, and the
+/// emitters' share is added to the count left.
+fn capacity(scene: &Scene, n: u32) -> u32 {
+    (scene.max_particles() - scene.particle_count() as u64 + u64::from(n)).max(u64::from(n)).min(u64::from(u32::MAX)) as u32
 }

@@ -25,7 +25,7 @@ pub const OMEGA: f32 = 0.5;
 /// lattice at `h = ratio s`: on the lattice a kappa mode `exp(i q . x)` changes its own residual
 /// by `-lambda(q)` times the Jacobi diagonal, `lambda(q) = |sum_r grad W(r) sin(q . r)|^2 /
 /// sum_r |grad W(r)|^2` (r over the lattice neighbours within h). It is sampled on a grid of
-/// `q` over `[0, pi]^3` (|S(q)|^2 is even along each axis and 2 pi periodic). f64.
+/// `q` over `[0, pi]^3` (lambda is even along each axis and 2 pi periodic); sums in f64.
 pub fn jacobi_lambda_max(ratio: f32) -> f64 {
     let reach = ratio.ceil() as i32;
     let mut nb: Vec<([f64; 3], [f64; 3])> = Vec::new();

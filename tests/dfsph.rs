@@ -372,6 +372,25 @@ fn dfsph_issue_pool_settles_within_1_s() {
     assert!(v < 0.02, "largest speed {v} m/s after 1 s");
 }
 
+/// Adami et al. 2012's wall pressure (`simulation.wall_pressure = "adami"`) holds the issue's
+/// pool without surface tension: every particle stays strictly inside (`Run::step`'s check) for
+/// 0.5 s, none stands more than a spacing above H, no solve reaches max_iterations. With the
+/// mirrored pressure (the default) and `surface_tension_model = "none"` the pool's bottom corner
+/// columns are squeezed into the corners and a particle reaches the z_min wall at 0.073 s: the
+/// mirrored term `k_i sum_b V grad W_ib` cancels a wall particle's own kappa on the lattice, so
+/// only its neighbours' push it, toward the wall (docs/physics.md, "Wall pressure").
+#[test]
+fn dfsph_adami_walls_hold_the_issue_pool_without_surface_tension() {
+    let pool = deep_pool(0.01, 6, 4, 15, &["simulation.wall_pressure=\"adami\"", "material.surface_tension_model=\"none\""]);
+    let t = &pool.run.twin;
+    assert_eq!(t.params.wall_pressure, tidal::cpu::dfsph::WALL_ADAMI);
+    let s = t.params.spacing;
+    let highest = pool.top.iter().cloned().fold(f32::MIN, f32::max);
+    println!("highest particle over 0.5 s: H + {:.2} s; largest speed at 0.5 s {:.4} m/s", (highest - pool.surface) / s, pool.vmax.last().unwrap());
+    assert!(highest <= pool.surface + s, "a particle at y = {highest} m stands more than a spacing above H = {}", pool.surface);
+    assert_eq!(pool.run.capped, 0, "a constant-density solve hit max_iterations");
+}
+
 /// Bottom pressure as an experiment measures it: the force of the fluid on the floor's boundary
 /// particles, averaged over the last 0.2 s of the settled pool, over the floor area, within 2 %
 /// of rho0 g H (H = fluid volume / floor area; the momentum balance makes the total vertical force

@@ -228,6 +228,15 @@ fn dfsph_stages_match_cpu_twins_free_slip_half_h_cells_no_surface_tension() {
     stages_match(&["domain.slip=\"free-slip\"", "simulation.cells_per_h=2", "material.surface_tension_model=\"none\""]);
 }
 
+/// Adami et al. 2012's wall pressure (`simulation.wall_pressure = "adami"`): the solves'
+/// `boundary` kernel extrapolates every wall particle's kappa from the fluid, with the
+/// hydrostatic term in the constant-density solve, and the update uses it; without surface
+/// tension, whose Akinci forces the walls otherwise lean on.
+#[test]
+fn dfsph_stages_match_cpu_twins_adami_walls() {
+    stages_match(&["simulation.wall_pressure=\"adami\"", "material.surface_tension_model=\"none\""]);
+}
+
 /// A viscous fluid (nu = 0.01 m^2/s), so the viscosity term, and the no-slip walls' Morris factor
 /// in it, are a visible part of the nonpressure stage's velocities (at water's viscosity they are
 /// below its tolerance).

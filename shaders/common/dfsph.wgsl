@@ -27,10 +27,11 @@ fn bnd_row(ci: vec3<i32>, dy: i32, dz: i32) -> vec2<u32> {
     return vec2<u32>(bnd_ranges[k0].x, bnd_ranges[k1].y);
 }
 
-// The boundary's share of the pressure acceleration divided by dt: `k_i sum_b V grad W_ib`,
-// the pressure mirrored onto the boundary particles (p_b = p_i, Akinci et al. 2012's form as
-// in Bender and Koschier 2017). `sum_vgrad` is `sum_b V grad W_ib`. Kept in one place: the
-// boundary pressure model may still change.
-fn boundary_pressure(k_i: f32, sum_vgrad: vec3<f32>) -> vec3<f32> {
-    return k_i * sum_vgrad;
+// Face bits of the domain walls' boundary particles (cpu::dfsph::WALL_BITS), and
+// `params.wall_pressure` of Adami's wall pressure (cpu::dfsph::WALL_ADAMI).
+const WALL_BITS: u32 = 63u;
+const WALL_ADAMI: u32 = 1u;
+
+fn is_wall(xb: vec4<f32>) -> bool {
+    return (u32(xb.w) & WALL_BITS) != 0u;
 }

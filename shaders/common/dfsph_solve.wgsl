@@ -1,13 +1,15 @@
 // The relaxed Jacobi loop both DFSPH solves share (twin: cpu::dfsph::pressure::iterate), with
 // the convergence decided on the GPU. A module imports this and defines `solve_eta()` (the
-// error at which it stops), `on_reset(run)` and `on_stop(iterations, error)`, and its own
-// `init`, `residual` and `finish` entry points. The host records, per solve:
-//   reset (1 thread), init (slot 0), then max_iterations times [update (slot 1),
-//   residual (slot 1), check (1 workgroup)], then finish (slot 0)
-// where the slots are this file's indirect arguments (`dfsph_args`): slot 0 is on while the
-// substep runs (the controller's particle slot), slot 1 while the solve iterates; `check`
-// turns slot 1 off once converged, so the iterations recorded past convergence cost an empty
-// dispatch each. The modules are built with WG = REDUCE_WG, so a workgroup's partial sum is
+// error at which it stops), `on_reset(run)`, `on_stop(iterations, error)` and
+// `solve_gravity()` (the walls' hydrostatic term, `wall_kappa`), and its own `init`, `residual`
+// and `finish` entry points. The host records, per solve:
+//   reset (1 thread), init (slot 0), then max_iterations times [boundary (slot 2),
+//   update (slot 1), residual (slot 1), check (1 workgroup)], then boundary (slot 3),
+//   finish (slot 0)
+// where the slots are this file's indirect arguments (`dfsph_args`): slots 0 (particles) and 3
+// (boundary particles) are on while the substep runs (the controller's particle slot), slots 1
+// (particles) and 2 (boundary particles) while the solve iterates; `check` turns slots 1 and 2
+// off once converged, so the iterations recorded past convergence cost empty dispatches. The modules are built with WG = REDUCE_WG, so a workgroup's partial sum is
 // exactly a chunk of the twin's `reduce_sum`.
 #import common/thread
 #import common/dfsph
@@ -43,21 +45,25 @@ struct SolveState {
 // One partial error sum per workgroup of `residual`.
 @group(0) @binding(8) var<storage, read_write> dfsph_partials: array<f32>;
 @group(0) @binding(9) var<storage, read_write> dfsph_solve: SolveState;
-// Slots 0 and 1 (three u32 each), and the running arguments of both.
-@group(0) @binding(10) var<storage, read_write> dfsph_args: array<u32, 6>;
-@group(0) @binding(11) var<storage, read> dfsph_args_on: array<u32, 4>;
+// Slots 0 to 3 (three u32 each), and the running arguments of the particle slots (0, 1) and
+// of the boundary slots (2, 3), four u32 each.
+@group(0) @binding(10) var<storage, read_write> dfsph_args: array<u32, 12>;
+@group(0) @binding(11) var<storage, read> dfsph_args_on: array<u32, 8>;
 // The controller's live arguments: the particle slot says whether this substep runs.
 @group(0) @binding(12) var<storage, read> step_args: array<u32>;
 @group(0) @binding(13) var<storage, read_write> dfsph_stats: DfsphStats;
+// Adami's extrapolated kappa of every boundary particle (m^2/s^2; 0 off the domain walls).
+@group(0) @binding(23) var<storage, read_write> dfsph_kb: array<f32>;
 
 var<workgroup> tile: array<f32, REDUCE_WG>;
 
 fn set_dfsph_slot(slot: u32, on: bool) {
     let i = 3u * slot;
+    let a = select(0u, 4u, slot >= 2u);
     if (on) {
-        dfsph_args[i] = dfsph_args_on[0];
-        dfsph_args[i + 1u] = dfsph_args_on[1];
-        dfsph_args[i + 2u] = dfsph_args_on[2];
+        dfsph_args[i] = dfsph_args_on[a];
+        dfsph_args[i + 1u] = dfsph_args_on[a + 1u];
+        dfsph_args[i + 2u] = dfsph_args_on[a + 2u];
     } else {
         dfsph_args[i] = 0u;
         dfsph_args[i + 1u] = 1u;
@@ -119,7 +125,10 @@ fn density_rate(i: u32, start: bool) -> vec2<f32> {
     return vec2<f32>(rate + rb, f32(count));
 }
 
-// v_i = v0_i - dt (sum_j V (k_i + k_j) grad W_ij + boundary_pressure) (cpu::dfsph::solve_update).
+// v_i = v0_i - dt (sum_j V (k_i + k_j) grad W_ij + boundary) (cpu::dfsph::solve_update): the
+// boundary term is the mirrored `k_i sum_b V grad W_ib`, or under Adami's wall pressure
+// `sum_b V (k_i + k_b) grad W_ib` where every boundary neighbour is a wall's (`k_b` from the
+// `boundary` kernel; beside an obstacle or body the mirrored term).
 fn solve_update(i: u32) -> vec3<f32> {
     let vol = params.mass / params.rest_density;
     let xi = pos_s[i].xyz;
@@ -145,22 +154,79 @@ fn solve_update(i: u32) -> vec3<f32> {
             }
         }
     }
-    var db = vec3<f32>(0.0);
+    // sum_b V grad W_ib (sv, the mirrored term k_i sv) and Adami's sum (sa), as the twin sums.
+    var sv = vec3<f32>(0.0);
+    var sa = vec3<f32>(0.0);
+    var mixed = false;
+    let adami = params.wall_pressure == WALL_ADAMI;
     for (var dz = -reach; dz <= reach; dz++) {
         for (var dy = -reach; dy <= reach; dy++) {
             let r = bnd_row(ci, dy, dz);
             for (var b = r.x; b < r.y; b++) {
-                let rib = xi - bnd_pos[b].xyz;
+                let xb = bnd_pos[b];
+                let rib = xi - xb.xyz;
                 let r2 = rib.x * rib.x + rib.y * rib.y + rib.z * rib.z;
                 if (r2 < h2) {
                     let g = grad_w(rib, r2);
-                    db += vec3<f32>(vol * g.x, vol * g.y, vol * g.z);
+                    sv += vec3<f32>(vol * g.x, vol * g.y, vol * g.z);
+                    if (adami) {
+                        mixed = mixed || !is_wall(xb);
+                        let c = vol * (ki + dfsph_kb[b]);
+                        sa += vec3<f32>(c * g.x, c * g.y, c * g.z);
+                    }
                 }
             }
         }
     }
+    var db = ki * sv;
+    if (adami && !mixed) {
+        db = sa;
+    }
     let dt = time_step();
-    return dfsph_v0[i].xyz - dt * (d + boundary_pressure(ki, db));
+    return dfsph_v0[i].xyz - dt * (d + db);
+}
+
+// Adami, Hu and Adams 2012's boundary pressure at a domain wall (cpu::dfsph::wall_kappa):
+// `k_b = max(0, sum_j W_bj (k_j + g . (x_b - x_j)) / sum_j W_bj)` over the boundary particle's
+// fluid neighbours, `g = solve_gravity()`; 0 off the walls (obstacles and bodies) or without
+// fluid neighbours.
+@compute @workgroup_size(WG)
+fn boundary(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>,
+            @builtin(num_workgroups) nwg: vec3<u32>) {
+    let b = thread_index(wid, lid, nwg);
+    if (b >= params.num_boundary) {
+        return;
+    }
+    let xb = bnd_pos[b];
+    var kb = 0.0;
+    if (is_wall(xb)) {
+        let g = solve_gravity();
+        let ci = cell_coord(xb.xyz);
+        let h2 = params.h * params.h;
+        let reach = i32(params.cell_reach);
+        var num = 0.0;
+        var den = 0.0;
+        for (var dz = -reach; dz <= reach; dz++) {
+            for (var dy = -reach; dy <= reach; dy++) {
+                let r = row_slots(ci, dy, dz);
+                for (var j = r.x; j < r.y; j++) {
+                    let xj = pos_s[j].xyz;
+                    let rbj = xb.xyz - xj;
+                    let r2 = rbj.x * rbj.x + rbj.y * rbj.y + rbj.z * rbj.z;
+                    if (r2 < h2) {
+                        let w = cubic_w(sqrt(r2));
+                        let hydro = g.x * (xb.x - xj.x) + g.y * (xb.y - xj.y) + g.z * (xb.z - xj.z);
+                        num += w * (dfsph_k[j] + hydro);
+                        den += w;
+                    }
+                }
+            }
+        }
+        if (den > 0.0) {
+            kb = max(num / den, 0.0);
+        }
+    }
+    dfsph_kb[b] = kb;
 }
 
 // The Jacobi step of kappa for residual r: k <- max(0, k + omega r alpha / dt^2), omega
@@ -194,6 +260,8 @@ fn reset() {
     dfsph_solve.error = 0.0;
     set_dfsph_slot(0u, run);
     set_dfsph_slot(1u, run);
+    set_dfsph_slot(2u, run);
+    set_dfsph_slot(3u, run);
     on_reset(run);
 }
 
@@ -238,6 +306,7 @@ fn check(@builtin(local_invocation_id) lid: vec3<u32>) {
     if ((error <= solve_eta() && it >= params.min_iterations) || it >= max(params.max_iterations, 1u)) {
         dfsph_solve.running = 0u;
         set_dfsph_slot(1u, false);
+        set_dfsph_slot(2u, false);
         on_stop(it, error);
     }
 }

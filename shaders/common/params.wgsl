@@ -38,6 +38,10 @@ struct Params {
     div_neighbours: u32,
     xsph: f32,
     tank_accel: vec4<f32>,
+    wall_pressure: u32,
+    _pad_w0: u32,
+    _pad_w1: u32,
+    _pad_w2: u32,
 }
 
 @group(0) @binding(0) var<uniform> params: Params;

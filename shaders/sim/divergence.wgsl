@@ -13,6 +13,11 @@
 @group(0) @binding(15) var<storage, read> dfsph_kvw: array<f32>;
 @group(0) @binding(16) var<storage, read_write> kappa_v: array<f32>;
 
+// The walls' hydrostatic term in Adami's boundary pressure (`boundary`).
+fn solve_gravity() -> vec3<f32> {
+    return vec3<f32>(0.0);
+}
+
 fn solve_eta() -> f32 {
     return params.max_divergence_error;
 }

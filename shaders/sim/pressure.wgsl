@@ -12,6 +12,11 @@
 @group(0) @binding(16) var<storage, read_write> vel_s: array<vec4<f32>>;
 @group(0) @binding(17) var<storage, read_write> dens: array<vec2<f32>>;
 
+// The walls' hydrostatic term in Adami's boundary pressure (`boundary`).
+fn solve_gravity() -> vec3<f32> {
+    return body_acceleration();
+}
+
 fn solve_eta() -> f32 {
     return params.max_density_error;
 }

@@ -120,9 +120,15 @@ gpu_struct! {
         /// angular frequency omega (rad/s); the fluid's body acceleration is gravity plus
         /// xyz sin(tank_phase + omega t), t the time into the frame. Zero without motion.
         pub tank_accel: [f32; 4],
+        /// DFSPH: the domain walls' boundary pressure, `cpu::dfsph::WALL_MIRRORED` (0) or
+        /// `WALL_ADAMI` (1).
+        pub wall_pressure: u32,
+        pub _pad_w0: u32,
+        pub _pad_w1: u32,
+        pub _pad_w2: u32,
     }
 }
-const _: () = assert!(std::mem::size_of::<SimParams>() == 208);
+const _: () = assert!(std::mem::size_of::<SimParams>() == 224);
 
 /// `SimParams::solver` of the paper's WCSPH step.
 pub const SOLVER_WCSPH: u32 = 0;

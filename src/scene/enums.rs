@@ -37,7 +37,7 @@ macro_rules! names {
 }
 
 names!(Hashing: "hashing mode", Backend: "backend", Pass: "pass", Smoothing: "smoothing", ExportFormat: "export format", MeshFormat: "mesh format");
-names!(Solver: "solver", SurfaceTensionModel: "surface tension model", Slip: "slip condition");
+names!(Solver: "solver", SurfaceTensionModel: "surface tension model", Slip: "slip condition", WallPressure: "wall pressure");
 
 /// Neighbour-search (hashing) mode.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -174,4 +174,16 @@ pub enum Slip {
     NoSlip,
     /// The boundary particles are left out of the viscosity term.
     FreeSlip,
+}
+
+/// DFSPH's pressure at the domain walls' boundary particles (`simulation.wall_pressure`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, Display, EnumString, IntoStaticStr, VariantArray, EnumCount)]
+#[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case", parse_err_ty = TidalError, parse_err_fn = WallPressure::parse_error)]
+pub enum WallPressure {
+    /// The fluid particle's own pressure, mirrored with SPlisHSPlasH's factor 1.
+    #[default]
+    Mirrored,
+    /// Adami, Hu and Adams 2012: extrapolated from the fluid, with the hydrostatic term.
+    Adami,
 }

@@ -36,7 +36,7 @@ pub use camera::{catmull_rom, frame_time, CameraCfg, CameraKey, Orbit, Pose};
 pub use diffuse::DiffuseCfg;
 pub use domain::{Domain, FaceSlip, TankMotion};
 pub use emitter::{Drain, Emitter, EmitterShape};
-pub use enums::{Backend, ExportFormat, Hashing, MeshFormat, Pass, Slip, Smoothing, Solver, SurfaceTensionModel};
+pub use enums::{Backend, ExportFormat, Hashing, MeshFormat, Pass, Slip, Smoothing, Solver, SurfaceTensionModel, WallPressure};
 pub use fluid::FluidBlock;
 pub use material::Material;
 pub use mesh::MeshCfg;

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use smart_default::SmartDefault;
 
 use super::check::{fmt3, fmt_approx, fmt_count, fmt_f32, fmt_magnitude, invalid, Checked, Section, AXES};
-use super::{sample, Backend, Hashing, Scene, Solver, MAX_CELLS, MAX_PARTICLES, MAX_SUBSTEPS};
+use super::{sample, Backend, Hashing, Scene, Solver, WallPressure, MAX_CELLS, MAX_PARTICLES, MAX_SUBSTEPS};
 
 /// `[simulation]`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, SmartDefault)]
@@ -72,6 +72,9 @@ pub struct SimulationCfg {
     /// `v_i += eps sum_j (m / rho_j) (v_j - v_i) W_ij` (dimensionless; 0 = off).
     #[default = 0.05]
     pub xsph: f32,
+    /// DFSPH's pressure at the domain walls: `mirrored` (the fluid particle's own, factor 1) or
+    /// `adami` (Adami et al. 2012's extrapolation; docs/physics.md, "Wall pressure").
+    pub wall_pressure: WallPressure,
     /// Grid cells per smoothing radius: 1 (cells of edge h, the paper's eq. 3) or 2 (edge h/2:
     /// 125 smaller cells searched, fewer candidates beyond h). Results are the same.
     #[default = 1]

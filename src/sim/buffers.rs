@@ -95,9 +95,12 @@ named_buffers! {
         dfsph_v,
         dfsph_k,
         dfsph_src,
+        /// DFSPH per boundary particle: Adami's extrapolated kappa of the solve running.
+        dfsph_kb,
         /// DFSPH's reductions: a partial error sum per workgroup, the running solve's state
-        /// (iterations, running, error), its indirect arguments (slot 0: the substep's, slot 1:
-        /// the iterations'; indirect) and their running values, and the frame's statistics
+        /// (iterations, running, error), its indirect arguments (slots 0 and 3: the substep's over
+        /// the particles and the boundary particles, slots 1 and 2: the iterations'; indirect)
+        /// and their running values (particles, boundary particles), and the frame's statistics
         /// (`DfsphStats`).
         dfsph_partials,
         dfsph_solve,
@@ -193,8 +196,9 @@ impl Buffers {
             dfsph_src: storage_buffer(ctx, "tidal.dfsph_src", nd * 8),
             dfsph_partials: storage_buffer(ctx, "tidal.dfsph_partials", nd.div_ceil(crate::cpu::dfsph::REDUCE_WG as u64) * 4),
             dfsph_solve: storage_buffer(ctx, "tidal.dfsph_solve", 16),
-            dfsph_args: indirect_buffer(ctx, "tidal.dfsph_args", 24),
-            dfsph_args_on: storage_buffer(ctx, "tidal.dfsph_args_on", 16),
+            dfsph_kb: storage_buffer(ctx, "tidal.dfsph_kb", nb * 4),
+            dfsph_args: indirect_buffer(ctx, "tidal.dfsph_args", 48),
+            dfsph_args_on: storage_buffer(ctx, "tidal.dfsph_args_on", 32),
             dfsph_stats: storage_buffer(ctx, "tidal.dfsph_stats", std::mem::size_of::<crate::gpu::types::DfsphStats>() as u64),
             dparams: uniform_buffer(ctx, "tidal.dparams", &diffuse.map(|d| bytemuck::bytes_of(d).to_vec()).unwrap_or_default()),
             dstate: storage_buffer(ctx, "tidal.dstate", 16),

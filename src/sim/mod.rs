@@ -849,8 +849,10 @@ impl DfsphStages {
         if !bnd.ranges.is_empty() {
             ctx.queue.write_buffer(&b.bnd_ranges, 0, bytemuck::cast_slice(&bnd.ranges));
         }
-        let on = d.pressure.args_on(p.num_particles);
-        if d.divergence.args_on(p.num_particles) != on {
+        // The `boundary` kernel runs only under Adami's wall pressure (else empty dispatches).
+        let nb = if p.wall_pressure == crate::cpu::dfsph::WALL_ADAMI { p.num_boundary } else { 0 };
+        let on = [d.pressure.args_on(p.num_particles), d.pressure.boundary_args_on(nb)];
+        if [d.divergence.args_on(p.num_particles), d.divergence.boundary_args_on(nb)] != on {
             return Err(TidalError::Other("internal: the two DFSPH solves dispatch differently".into()));
         }
         ctx.queue.write_buffer(&b.dfsph_args_on, 0, bytemuck::cast_slice(&on));

@@ -4,7 +4,7 @@
 use crate::cpu::{cubic, kernel};
 use crate::error::Result;
 use crate::gpu::types::{SimParams, StepCfg, SOLVER_DFSPH, SOLVER_WCSPH, ST_AKINCI, ST_NONE, WALL_TABLE_LEN};
-use crate::scene::{Backend, Hashing, Scene, Solver, SurfaceTensionModel};
+use crate::scene::{Backend, Hashing, Scene, Solver, SurfaceTensionModel, WallPressure};
 use crate::sim::boundary;
 use crate::sim::obstacle::{Obstacles, Solid};
 
@@ -311,6 +311,13 @@ impl SimSetup {
             div_neighbours: boundary::divergence_neighbours(h, spacing),
             xsph: sim.xsph,
             tank_accel: tank_accel(scene),
+            wall_pressure: match sim.wall_pressure {
+                WallPressure::Mirrored => crate::cpu::dfsph::WALL_MIRRORED,
+                WallPressure::Adami => crate::cpu::dfsph::WALL_ADAMI,
+            },
+            _pad_w0: 0,
+            _pad_w1: 0,
+            _pad_w2: 0,
         };
         Ok(SimSetup {
             step: step_plan(scene, &params, substeps),

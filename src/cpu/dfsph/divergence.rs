@@ -47,5 +47,5 @@ pub fn divergence_solve(
         let e = r.iter().zip(&d0).map(|(r, d0)| if d0.1 { r.max(0.0) } else { 0.0 }).collect();
         (r, e)
     };
-    super::pressure::iterate(p, dt, pos_s, ranges, bnd, k0, &vel, &step, p.max_divergence_error, resid)
+    super::pressure::iterate(p, dt, pos_s, ranges, bnd, k0, &vel, &step, p.max_divergence_error, None, resid)
 }

@@ -113,9 +113,64 @@ pub fn reduce_sum(v: &[f32]) -> f32 {
     tree(&mut s)
 }
 
-/// `v_i -= dt (sum_j V (k_i + k_j) grad W_ij + k_i sum_b V_b grad W_ib)`, V = m / rho0: the
-/// velocity update of both solves (pressure mirrored onto the boundary particles), in the
-/// neighbour order, fluid then boundary. Returns the new velocities.
+/// Face bits of the domain walls' boundary particles (`sim::boundary::FACE_BITS`): these carry
+/// Adami's extrapolated pressure (`wall_kappa`); obstacles and bodies (bits 64, 128) the mirrored
+/// factor-1 term.
+pub const WALL_BITS: u32 = 63;
+
+/// `SimParams::wall_pressure`: the pressure mirrored onto the boundary particles (factor 1).
+pub const WALL_MIRRORED: u32 = 0;
+/// `SimParams::wall_pressure`: Adami et al. 2012's extrapolated pressure at the domain walls.
+pub const WALL_ADAMI: u32 = 1;
+
+/// True for a boundary particle of a domain wall (`WALL_BITS` in its face bits `xb.w`).
+#[inline]
+pub fn is_wall(xb: [f32; 4]) -> bool {
+    (xb[3] as u32) & WALL_BITS != 0
+}
+
+/// Adami, Hu and Adams 2012 (J. Comput. Phys. 231, eq. 27) in kappa form: every domain-wall
+/// boundary particle's `k_b = max(0, sum_j W_bj (k_j + g . (x_b - x_j)) / sum_j W_bj)` over its
+/// fluid neighbours j (0 without any), with the hydrostatic term `g . (x_b - x_j)` (`g` the
+/// body acceleration, m/s^2) in the constant-density solve only (`gravity: None` in the
+/// divergence solve); 0 for the other boundary particles. Per boundary slot, in the fluid
+/// neighbour order (the GPU's `boundary` kernel sums alike). m^2/s^2.
+pub fn wall_kappa(p: &SimParams, pos_s: &[[f32; 4]], ranges: &[[u32; 2]], bnd: &Boundary, kappa: &[f32], gravity: Option<[f32; 3]>) -> Vec<f32> {
+    let g = gravity.unwrap_or([0.0; 3]);
+    (0..bnd.pos.len())
+        .into_par_iter()
+        .map(|b| {
+            let xb = bnd.pos[b];
+            if !is_wall(xb) {
+                return 0.0;
+            }
+            let (mut num, mut den) = (0.0f32, 0.0f32);
+            for_each_neighbour(p, pos_s, ranges, xyz(xb), |j, _, r2| {
+                let w = cubic::w(p.h, p.cubic_k, r2.sqrt());
+                let xj = pos_s[j];
+                let hydro = g[0] * (xb[0] - xj[0]) + g[1] * (xb[1] - xj[1]) + g[2] * (xb[2] - xj[2]);
+                num += w * (kappa[j] + hydro);
+                den += w;
+            });
+            if den > 0.0 {
+                (num / den).max(0.0)
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+/// `v_i -= dt (sum_j V (k_i + k_j) grad W_ij + boundary)`, V = m / rho0: the velocity update of
+/// both solves, in the neighbour order, fluid then boundary. The boundary term is the pressure
+/// mirrored with SPlisHSPlasH's factor 1, `k_i sum_b V grad W_ib`, or under
+/// `wall_pressure = WALL_ADAMI` Adami's symmetric form `sum_b V (k_i + k_b) grad W_ib`
+/// (`wall_kappa`; `k_b` = 0 off the walls) for a particle whose boundary neighbours are all
+/// domain-wall particles; beside an obstacle or body the mirrored term (Adami's term on one
+/// side of a particle held between a body and a wall pushed it through the body: the body
+/// keeps the mirrored term, which the rigid coupling was built on). `gravity` as in
+/// `wall_kappa`. Returns the new velocities.
+#[allow(clippy::too_many_arguments)]
 pub fn solve_update(
     p: &SimParams,
     dt: f32,
@@ -124,8 +179,11 @@ pub fn solve_update(
     bnd: &Boundary,
     kappa: &[f32],
     vel: &[[f32; 4]],
+    gravity: Option<[f32; 3]>,
 ) -> Vec<[f32; 4]> {
     let vol = p.mass / p.rest_density;
+    let adami = p.wall_pressure == WALL_ADAMI;
+    let kb = if adami { wall_kappa(p, pos_s, ranges, bnd, kappa, gravity) } else { Vec::new() };
     (0..pos_s.len())
         .into_par_iter()
         .map(|i| {
@@ -142,16 +200,25 @@ pub fn solve_update(
                     d[a] += c * g[a];
                 }
             });
-            let mut db = [0.0f32; 3];
-            bnd.for_each(p, xi, |_, rib, r2| {
+            // `sum_b V grad W_ib` (`sv`, the mirrored term `k_i sv`) and Adami's sum (`sa`).
+            let (mut sv, mut sa, mut mixed) = ([0.0f32; 3], [0.0f32; 3], false);
+            bnd.for_each(p, xi, |b, rib, r2| {
                 let g = grad_w(p, rib, r2);
                 for a in 0..3 {
-                    db[a] += vol * g[a];
+                    sv[a] += vol * g[a];
+                }
+                if adami {
+                    mixed |= !is_wall(bnd.pos[b]);
+                    let c = vol * (ki + kb[b]);
+                    for a in 0..3 {
+                        sa[a] += c * g[a];
+                    }
                 }
             });
+            let db = if adami && !mixed { sa } else { [ki * sv[0], ki * sv[1], ki * sv[2]] };
             let mut v = vel[i];
             for a in 0..3 {
-                v[a] -= dt * (d[a] + ki * db[a]);
+                v[a] -= dt * (d[a] + db[a]);
             }
             v
         })
@@ -195,23 +262,50 @@ pub struct SolveResult {
 }
 
 /// The force (N) the fluid exerts on the boundary particles whose face bits pass `select`: the
-/// reaction of the pressure term `-k_i V grad W_ib` of both solves, summed over fluid-boundary
-/// pairs, `sum_i sum_b m k_i V grad W_ib` (f64 sums). `pos` and `kappa` (the summed kappa of both
-/// solves, m^2/s^2) are per fluid particle in one order. Divided by a wall's area it is the
-/// pressure an experiment's gauge on that wall reads.
+/// reaction of the pressure term of both solves, summed over fluid-boundary pairs,
+/// `sum_i sum_b m k_ib V grad W_ib` (f64 sums; `k_ib` as in `solve_update`, the wall's `k_b`
+/// extrapolated from the summed kappa with the hydrostatic term, `wall_kappa_of`). `pos` and
+/// `kappa` (the summed kappa of both solves, m^2/s^2) are per fluid particle in one order. Divided by a wall's area it is the pressure an experiment's gauge on that wall
+/// reads.
 pub fn wall_force(p: &SimParams, pos: &[[f32; 4]], kappa: &[f32], bnd: &Boundary, select: impl Fn(u32) -> bool) -> [f64; 3] {
     let vol = p.mass / p.rest_density;
+    let kb = wall_kappa_of(p, pos, kappa, bnd);
     let mut f = [0.0f64; 3];
     for (x, &k) in pos.iter().zip(kappa) {
+        let mirrored = beside_body(p, bnd, xyz(*x));
         bnd.for_each(p, xyz(*x), |b, rib, r2| {
             if !select(bnd.pos[b][3] as u32) {
                 return;
             }
             let g = grad_w(p, rib, r2);
+            let kib = if mirrored { k } else { k + kb[b] };
             for a in 0..3 {
-                f[a] += f64::from(p.mass) * f64::from(k) * f64::from(vol * g[a]);
+                f[a] += f64::from(p.mass) * f64::from(kib) * f64::from(vol * g[a]);
             }
         });
     }
     f
+}
+
+/// True where a fluid particle at `xi` has an obstacle's or body's boundary particle within h:
+/// `solve_update` then mirrors its pressure onto all its boundary neighbours.
+pub fn beside_body(p: &SimParams, bnd: &Boundary, xi: [f32; 3]) -> bool {
+    let mut mixed = false;
+    bnd.for_each(p, xi, |b, _, _| mixed |= !is_wall(bnd.pos[b]));
+    mixed
+}
+
+/// `wall_kappa` with the hydrostatic term for fluid particles in any order (binned here):
+/// `pos` and `kappa` (m^2/s^2) per particle, as read back or held by the twin.
+pub fn wall_kappa_of(p: &SimParams, pos: &[[f32; 4]], kappa: &[f32], bnd: &Boundary) -> Vec<f32> {
+    if p.wall_pressure != WALL_ADAMI {
+        return vec![0.0; bnd.pos.len()];
+    }
+    let keys = cells::cells(p, pos);
+    let zero = vec![[0.0f32; 4]; pos.len()];
+    let ids: Vec<u32> = (0..pos.len() as u32).collect();
+    let s = sort::sort(p, &keys, pos, &zero, &ids);
+    let r = ranges::ranges(p, &s.count, &s.offset);
+    let ks: Vec<f32> = s.perm.iter().map(|&k| kappa[k as usize]).collect();
+    wall_kappa(p, &s.pos_s, &r, bnd, &ks, Some(xyz(p.gravity)))
 }

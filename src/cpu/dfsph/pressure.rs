@@ -108,7 +108,8 @@ pub fn pressure_solve(
         let e = r.iter().map(|x| x.max(0.0)).collect();
         (r, e)
     };
-    iterate(p, dt, pos_s, ranges, bnd, k0, &vel, &step, p.max_density_error, resid)
+    let g = Some(crate::cpu::xyz(p.gravity));
+    iterate(p, dt, pos_s, ranges, bnd, k0, &vel, &step, p.max_density_error, g, resid)
 }
 
 /// Average of the per-particle errors, `reduce_sum(e) / n` in f32 (0 without particles).
@@ -126,6 +127,7 @@ pub fn average(e: &[f32]) -> f32 {
 /// after an iteration whose error is at most `eta` once `min_iterations` are done, or at
 /// `max_iterations` (at least one iteration). The velocities returned are `v0 - dt a(k)` with
 /// the final k; the error reported is the last iteration's (measured before its update).
+/// `gravity`: the walls' hydrostatic term (`wall_kappa`), `None` in the divergence solve.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn iterate(
     p: &SimParams,
@@ -137,12 +139,13 @@ pub(crate) fn iterate(
     v0: &[[f32; 4]],
     step: &[f32],
     eta: f32,
+    gravity: Option<[f32; 3]>,
     resid: impl Fn(&[[f32; 4]]) -> (Vec<f32>, Vec<f32>),
 ) -> (Vec<[f32; 4]>, Vec<f32>, SolveResult) {
     let mut it = 0u32;
     let mut error;
     loop {
-        let v = solve_update(p, dt, pos_s, ranges, bnd, &k, v0);
+        let v = solve_update(p, dt, pos_s, ranges, bnd, &k, v0, gravity);
         let (r, e) = resid(&v);
         error = average(&e);
         let om = p.jacobi_omega;
@@ -152,7 +155,7 @@ pub(crate) fn iterate(
             break;
         }
     }
-    let v = solve_update(p, dt, pos_s, ranges, bnd, &k, v0);
+    let v = solve_update(p, dt, pos_s, ranges, bnd, &k, v0, gravity);
     (v, k, SolveResult { iterations: it, error })
 }
 

@@ -17,3 +17,5 @@ TL=110 b dfsph_1m_4k bench stages --particles 1000000 --frames 20 --pass fluid -
 # Issue 10: the step with obstacle_dam's boundary particles beside the empty-box dam break, both at 1M.
 [ -z "$GPU_MIN" ] && TL=75 b obstacle_dam_1m bench stages --scene obstacle_dam --particles 1000000 --frames 20 --size 640x360 --json $OUT/obstacle_dam_1m.json
 [ -z "$GPU_MIN" ] && TL=75 b dam_break_1m bench stages --scene dam_break --particles 1000000 --frames 20 --size 640x360 --set diffuse.enabled=false --json $OUT/dam_break_1m.json
+# The same dam break with Adami's wall pressure: what its boundary kernel costs per step at 1M.
+[ -z "$GPU_MIN$GPU_GEOM" ] && TL=60 b dam_break_1m_adami bench stages --scene dam_break --particles 1000000 --frames 20 --size 640x360 --set diffuse.enabled=false --set 'simulation.wall_pressure="adami"' --json $OUT/dam_break_1m_adami.json

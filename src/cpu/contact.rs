@@ -16,7 +16,8 @@
 //! take no part (the fluid between them still pushes).
 
 use crate::cpu::motion::{cross3, quat_mat, set_solid, Bodies, MODE_DYNAMIC, V};
-use crate::cpu::rigid::{dot3, world_diag};
+use crate::cpu::dot3;
+use crate::cpu::rigid::world_diag;
 use crate::gpu::types::SimParams;
 use crate::sim::obstacle::{Solids, KIND_BOX, KIND_CYLINDER, KIND_SPHERE};
 

@@ -13,7 +13,7 @@
 
 use rayon::prelude::*;
 
-use crate::cpu::{for_each_neighbour, xyz};
+use crate::cpu::{dot3, for_each_neighbour, xyz};
 use crate::gpu::types::SimParams;
 use crate::sim::diffuse::DiffuseParams;
 use crate::sim::Stage;
@@ -70,13 +70,8 @@ pub fn phi(i: f32, t: [f32; 2]) -> f32 {
 }
 
 #[inline]
-fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-#[inline]
 fn length(a: [f32; 3]) -> f32 {
-    dot(a, a).sqrt()
+    dot3(a, a).sqrt()
 }
 
 #[inline]
@@ -114,23 +109,23 @@ pub fn potentials(p: &SimParams, pos_s: &[[f32; 4]], vel_s: &[[f32; 4]], normal:
         let vij = sub(vi, xyz(vel_s[j]));
         let vl = length(vij);
         if vl > 0.0 && r > 0.0 {
-            ta += vl * (1.0 - dot(vij, d) / (vl * r)) * w;
+            ta += vl * (1.0 - dot3(vij, d) / (vl * r)) * w;
         }
         if surface {
             let nj = xyz(normal[j]);
             let njl = length(nj);
             // x_ji . n_i < 0: the neighbour lies behind i (a convex crest).
-            if njl > 0.0 && dot(d, nhat) > 0.0 {
-                wc += (1.0 - dot(nhat, scale(nj, 1.0 / njl))) * w;
+            if njl > 0.0 && dot3(d, nhat) > 0.0 {
+                wc += (1.0 - dot3(nhat, scale(nj, 1.0 / njl))) * w;
             }
         }
     });
     let vl = length(vi);
     // Only where the particle moves along its normal (v̂ . n̂ >= 0.6).
-    if !(surface && vl > 0.0 && dot(scale(vi, 1.0 / vl), nhat) >= 0.6) {
+    if !(surface && vl > 0.0 && dot3(scale(vi, 1.0 / vl), nhat) >= 0.6) {
         wc = 0.0;
     }
-    [ta, wc, 0.5 * dot(vi, vi)]
+    [ta, wc, 0.5 * dot3(vi, vi)]
 }
 
 /// `diffuse_potential`: particles to generate per fluid slot this frame (`dt`: the frame's

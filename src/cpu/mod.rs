@@ -41,6 +41,12 @@ pub(crate) fn xyz(v: [f32; 4]) -> [f32; 3] {
     [v[0], v[1], v[2]]
 }
 
+/// `a . b` of two 3-vectors, summed x, y, z in that order (the shaders' `dot3`).
+#[inline]
+pub(crate) fn dot3(a: [f32; 3], b: [f32; 3]) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
 /// Maps every slot in parallel; `None` (a non-finite result) writes `zero` and sets `bit`.
 pub(crate) fn collect_flagged<T: Send + Copy>(
     n: usize,

@@ -6,6 +6,7 @@
 //! bodies are bit-identical.
 
 use crate::cpu::dfsph::Boundary;
+use crate::cpu::xyz;
 use crate::gpu::types::{BodyCfg, BodyGpu, BodyKeyGpu, SimParams, StepState};
 use crate::sim::obstacle::Solids;
 
@@ -84,10 +85,6 @@ pub fn mat_mul(m: &[V; 3], v: V) -> V {
 
 pub fn cross3(a: V, b: V) -> V {
     [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-
-fn xyz(v: [f32; 4]) -> V {
-    [v[0], v[1], v[2]]
 }
 
 /// The index of the last key at or before `t` (the first if none).

@@ -5,17 +5,13 @@
 //! a tree over the threads), the semi-implicit Euler step with gravity, and the wall contact.
 
 use crate::cpu::dfsph::grad_w;
-use crate::cpu::for_each_neighbour;
+use crate::cpu::{dot3, for_each_neighbour};
 use crate::cpu::motion::{cross3, mat_mul, quat_mat, quat_mul, quat_normalize, set_solid, Bodies, MODE_DYNAMIC, V};
 use crate::gpu::types::{BodyGpu, SimParams};
 use crate::sim::obstacle::{Solids, KIND_CYLINDER, KIND_SPHERE};
 
 /// Threads per body of the GPU's reduction.
 pub const RIGID_WG: usize = 64;
-
-pub(crate) fn dot3(a: V, b: V) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
 
 /// The fluid's force on a boundary particle at `xb` (N): `sum_i m (kappa_i + kappa_v_i) V grad W(x_i - x_b)`.
 pub fn particle_force(p: &SimParams, pos_s: &[[f32; 4]], ranges: &[[u32; 2]], kappa: &[f32], kappa_v: &[f32], xb: V) -> V {

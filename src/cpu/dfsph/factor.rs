@@ -4,7 +4,8 @@
 //! V = m / rho0, 0 where the sum is below 1e-6 / h^2 (no neighbours). Bender and Koschier 2017, eq. 11.
 
 use crate::cpu::cubic;
-use crate::cpu::dfsph::{dot, grad_w, Boundary};
+use crate::cpu::dfsph::{grad_w, Boundary};
+use crate::cpu::dot3;
 use crate::cpu::{collect_flagged, for_each_neighbour, xyz, FLAG_DENSITY};
 use crate::gpu::types::SimParams;
 
@@ -26,7 +27,7 @@ pub fn factor(p: &SimParams, pos_s: &[[f32; 4]], ranges: &[[u32; 2]], bnd: &Boun
             for a in 0..3 {
                 gi[a] += gv[a];
             }
-            sum2 += dot(gv, gv);
+            sum2 += dot3(gv, gv);
         });
         let mut rb = 0.0f32;
         bnd.for_each(p, xi, |_, rib, r2| {
@@ -37,7 +38,7 @@ pub fn factor(p: &SimParams, pos_s: &[[f32; 4]], ranges: &[[u32; 2]], bnd: &Boun
             }
         });
         rho += rb;
-        let s = dot(gi, gi) + sum2;
+        let s = dot3(gi, gi) + sum2;
         let alpha = if s > 1.0e-6 / (p.h * p.h) { 1.0 / s } else { 0.0 };
         (rho.is_finite() && alpha.is_finite()).then_some([rho, alpha])
     })

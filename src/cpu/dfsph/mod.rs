@@ -22,7 +22,7 @@ pub mod pressure;
 
 use rayon::prelude::*;
 
-use crate::cpu::{cells, for_each_neighbour, ranges, sort, xyz};
+use crate::cpu::{cells, dot3, for_each_neighbour, ranges, sort, xyz};
 use crate::cpu::cubic;
 use crate::gpu::types::SimParams;
 
@@ -76,11 +76,6 @@ impl Boundary {
 pub fn grad_w(p: &SimParams, rij: [f32; 3], r2: f32) -> [f32; 3] {
     let g = cubic::grad_factor(p.h, p.cubic_l, r2.sqrt());
     [g * rij[0], g * rij[1], g * rij[2]]
-}
-
-#[inline]
-pub(crate) fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// Sum of `v` in the GPU reduction's order: each workgroup of `REDUCE_WG` slots sums its values
@@ -240,14 +235,14 @@ pub(crate) fn density_rate(p: &SimParams, pos_s: &[[f32; 4]], ranges: &[[u32; 2]
         }
         let g = grad_w(p, rij, r2);
         let vj = vel[j];
-        rate += vol * dot([vi[0] - vj[0], vi[1] - vj[1], vi[2] - vj[2]], g);
+        rate += vol * dot3([vi[0] - vj[0], vi[1] - vj[1], vi[2] - vj[2]], g);
         count += 1;
     });
     let mut rb = 0.0f32;
     bnd.for_each(p, xi, |b, rib, r2| {
         let g = grad_w(p, rib, r2);
         let vb = bnd.vel[b];
-        rb += vol * dot([vi[0] - vb[0], vi[1] - vb[1], vi[2] - vb[2]], g);
+        rb += vol * dot3([vi[0] - vb[0], vi[1] - vb[1], vi[2] - vb[2]], g);
         count += 1;
     });
     (rate + rb, count)

@@ -16,7 +16,8 @@
 //! `C(r) = 32 / (pi h^3) c(q)`, `c = (1 - q)^3 q^3` for q > 1/2, `2 (1 - q)^3 q^3 - 1/64` for
 //! 0 < q <= 1/2 (the paper's `32 / (pi h^9)` form with r = q h).
 
-use crate::cpu::dfsph::{dot, grad_w, Boundary};
+use crate::cpu::dfsph::{grad_w, Boundary};
+use crate::cpu::dot3;
 use crate::cpu::{collect_flagged, for_each_neighbour, xyz, FLAG_FORCES};
 use crate::gpu::types::{SimParams, ST_AKINCI};
 
@@ -120,7 +121,7 @@ pub fn nonpressure(
             for a in 0..3 {
                 ax[a] += wx * (vj[a] - vi[a]);
             }
-            let c = (p.mass / rho_j) * dot([vi[0] - vj[0], vi[1] - vj[1], vi[2] - vj[2]], rij) / (r2 + eps);
+            let c = (p.mass / rho_j) * dot3([vi[0] - vj[0], vi[1] - vj[1], vi[2] - vj[2]], rij) / (r2 + eps);
             for a in 0..3 {
                 av[a] += c * g[a];
             }
@@ -143,7 +144,7 @@ pub fn nonpressure(
                 let vb = bnd.vel[b];
                 let g = grad_w(p, rib, r2);
                 let beta = morris_beta(p, xi, bnd.pos[b]);
-                let c = beta * vol * dot([vi[0] - vb[0], vi[1] - vb[1], vi[2] - vb[2]], rib) / (r2 + eps);
+                let c = beta * vol * dot3([vi[0] - vb[0], vi[1] - vb[1], vi[2] - vb[2]], rib) / (r2 + eps);
                 for a in 0..3 {
                     ab[a] += c * g[a];
                 }

@@ -78,7 +78,7 @@ pub fn boundary_forces(p: &crate::gpu::types::SimParams, pos: &[[f32; 4]], kappa
     let kb = crate::cpu::dfsph::wall_kappa_of(p, pos, kappa, bnd);
     let mut f = vec![[0.0f64; 3]; bnd.pos.len()];
     for (x, &k) in pos.iter().zip(kappa) {
-        let mirrored = crate::cpu::dfsph::beside_body(p, bnd, [x[0], x[1], x[2]]);
+        let mirrored = p.wall_pressure != crate::cpu::dfsph::WALL_ADAMI || crate::cpu::dfsph::beside_body(p, bnd, [x[0], x[1], x[2]]);
         bnd.for_each(p, [x[0], x[1], x[2]], |b, rib, r2| {
             let g = crate::cpu::dfsph::grad_w(p, rib, r2);
             let kib = if mirrored { k } else { k + kb[b] };

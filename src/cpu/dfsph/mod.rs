@@ -267,7 +267,7 @@ pub fn wall_force(p: &SimParams, pos: &[[f32; 4]], kappa: &[f32], bnd: &Boundary
     let kb = wall_kappa_of(p, pos, kappa, bnd);
     let mut f = [0.0f64; 3];
     for (x, &k) in pos.iter().zip(kappa) {
-        let mirrored = beside_body(p, bnd, xyz(*x));
+        let mirrored = p.wall_pressure != WALL_ADAMI || beside_body(p, bnd, xyz(*x));
         bnd.for_each(p, xyz(*x), |b, rib, r2| {
             if !select(bnd.pos[b][3] as u32) {
                 return;

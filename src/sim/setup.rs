@@ -253,12 +253,10 @@ impl SimSetup {
     pub fn from_scene(scene: &Scene, max_binding: u64) -> Result<SimSetup> {
         let spacing = scene.spacing();
         let h = scene.smoothing_radius();
-        let cells_per_h = scene.simulation.cells_per_h;
-        let cell_size = h / cells_per_h as f32;
+        let (cells_per_h, cell_size) = (scene.simulation.cells_per_h, h / scene.simulation.cells_per_h as f32);
         let dims = scene.grid().dims_u32();
         check_fits(scene, max_binding, cell_size)?;
-        let sim = &scene.simulation;
-        let mat = &scene.material;
+        let (sim, mat) = (&scene.simulation, &scene.material);
         let (dt, substeps) = scene.time_step();
         let kc = kernel::kernel_consts(h);
         let dfsph = sim.solver == Solver::Dfsph;
@@ -311,13 +309,8 @@ impl SimSetup {
             div_neighbours: boundary::divergence_neighbours(h, spacing),
             xsph: sim.xsph,
             tank_accel: tank_accel(scene),
-            wall_pressure: match sim.wall_pressure {
-                WallPressure::Mirrored => crate::cpu::dfsph::WALL_MIRRORED,
-                WallPressure::Adami => crate::cpu::dfsph::WALL_ADAMI,
-            },
-            _pad_w0: 0,
-            _pad_w1: 0,
-            _pad_w2: 0,
+            wall_pressure: wall_pressure(sim.wall_pressure),
+            ..bytemuck::Zeroable::zeroed()
         };
         Ok(SimSetup {
             step: step_plan(scene, &params, substeps),
@@ -336,6 +329,14 @@ impl SimSetup {
             capacity,
             bodies,
         })
+    }
+}
+
+/// `SimParams::wall_pressure` of `simulation.wall_pressure`.
+fn wall_pressure(w: WallPressure) -> u32 {
+    match w {
+        WallPressure::Mirrored => crate::cpu::dfsph::WALL_MIRRORED,
+        WallPressure::Adami => crate::cpu::dfsph::WALL_ADAMI,
     }
 }
 

@@ -68,25 +68,19 @@ pub fn gauge(pos: &[[f32; 4]], dens: &[[f32; 2]], x: [f64; 3], h: f64, mass: f64
 /// the reaction of DFSPH's pressure term on the walls, `F_b = sum_i m k_ib V grad W(x_i - x_b)`
 /// with `V = m / rho0` and, under Adami's wall pressure, `k_ib = kappa_i + k_b` (the extrapolated
 /// `k_b` of `cpu::dfsph::wall_kappa_of`, 0 off the walls; `kappa_i` beside a body, as the solves
-/// do), as `cpu::dfsph::wall_force` sums it for chosen walls (docs/physics.md,
-/// "Bottom pressure"). It needs only a read-back state: positions and `kappa_i = p_i / rho0`,
+/// do; `cpu::dfsph::for_each_pressure_pair`), as `cpu::dfsph::wall_force` sums it for chosen
+/// walls (docs/physics.md, "Bottom pressure"). It needs only a read-back state: positions and `kappa_i = p_i / rho0`,
 /// the pressure DFSPH writes (the constant-density solve's kappa; the divergence solve's is not
 /// read back). Summed over the boundary particles of one wall face in a band and divided by
 /// the band's area it is what a pressure gauge on that wall reads.
 pub fn boundary_forces(p: &crate::gpu::types::SimParams, pos: &[[f32; 4]], kappa: &[f32], bnd: &crate::cpu::dfsph::Boundary) -> Vec<[f64; 3]> {
     let vol = f64::from(p.mass / p.rest_density);
-    let kb = crate::cpu::dfsph::wall_kappa_of(p, pos, kappa, bnd);
     let mut f = vec![[0.0f64; 3]; bnd.pos.len()];
-    for (x, &k) in pos.iter().zip(kappa) {
-        let mirrored = p.wall_pressure != crate::cpu::dfsph::WALL_ADAMI || crate::cpu::dfsph::beside_body(p, bnd, [x[0], x[1], x[2]]);
-        bnd.for_each(p, [x[0], x[1], x[2]], |b, rib, r2| {
-            let g = crate::cpu::dfsph::grad_w(p, rib, r2);
-            let kib = if mirrored { k } else { k + kb[b] };
-            for a in 0..3 {
-                f[b][a] += f64::from(p.mass) * f64::from(kib) * vol * f64::from(g[a]);
-            }
-        });
-    }
+    crate::cpu::dfsph::for_each_pressure_pair(p, pos, kappa, bnd, |b, kib, g| {
+        for a in 0..3 {
+            f[b][a] += f64::from(p.mass) * f64::from(kib) * vol * f64::from(g[a]);
+        }
+    });
     f
 }
 

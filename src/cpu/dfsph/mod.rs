@@ -260,26 +260,36 @@ pub struct SolveResult {
 /// reaction of the pressure term of both solves, summed over fluid-boundary pairs,
 /// `sum_i sum_b m k_ib V grad W_ib` (f64 sums; `k_ib` as in `solve_update`, the wall's `k_b`
 /// extrapolated from the summed kappa with the hydrostatic term, `wall_kappa_of`). `pos` and
-/// `kappa` (the summed kappa of both solves, m^2/s^2) are per fluid particle in one order. Divided by a wall's area it is the pressure an experiment's gauge on that wall
-/// reads.
+/// `kappa` (the summed kappa of both solves, m^2/s^2) are per fluid particle in one order
+/// (`for_each_pressure_pair`). Divided by a wall's area it is the pressure an experiment's gauge
+/// on that wall reads.
 pub fn wall_force(p: &SimParams, pos: &[[f32; 4]], kappa: &[f32], bnd: &Boundary, select: impl Fn(u32) -> bool) -> [f64; 3] {
     let vol = p.mass / p.rest_density;
-    let kb = wall_kappa_of(p, pos, kappa, bnd);
     let mut f = [0.0f64; 3];
-    for (x, &k) in pos.iter().zip(kappa) {
-        let mirrored = p.wall_pressure != WALL_ADAMI || beside_body(p, bnd, xyz(*x));
-        bnd.for_each(p, xyz(*x), |b, rib, r2| {
-            if !select(bnd.pos[b][3] as u32) {
-                return;
-            }
-            let g = grad_w(p, rib, r2);
-            let kib = if mirrored { k } else { k + kb[b] };
+    for_each_pressure_pair(p, pos, kappa, bnd, |b, kib, g| {
+        if select(bnd.pos[b][3] as u32) {
             for a in 0..3 {
                 f[a] += f64::from(p.mass) * f64::from(kib) * f64::from(vol * g[a]);
             }
+        }
+    });
+    f
+}
+
+/// Calls `f(b, k_ib, grad W_ib)` for every fluid-boundary pair, fluid particles in the order of
+/// `pos`, with `k_ib` the pair's kappa as the solves apply it (`solve_update`): `kappa_i`, or
+/// under Adami's wall pressure `kappa_i + k_b` (`wall_kappa_of`) unless the fluid particle is
+/// `beside_body`. The reaction sums of `wall_force` and validate's `boundary_forces`.
+pub fn for_each_pressure_pair(p: &SimParams, pos: &[[f32; 4]], kappa: &[f32], bnd: &Boundary, mut f: impl FnMut(usize, f32, [f32; 3])) {
+    let adami = p.wall_pressure == WALL_ADAMI;
+    let kb = if adami { wall_kappa_of(p, pos, kappa, bnd) } else { Vec::new() };
+    for (x, &k) in pos.iter().zip(kappa) {
+        let mirrored = !adami || beside_body(p, bnd, xyz(*x));
+        bnd.for_each(p, xyz(*x), |b, rib, r2| {
+            let kib = if mirrored { k } else { k + kb[b] };
+            f(b, kib, grad_w(p, rib, r2));
         });
     }
-    f
 }
 
 /// True where a fluid particle at `xi` has an obstacle's or body's boundary particle within h:
@@ -293,9 +303,6 @@ pub fn beside_body(p: &SimParams, bnd: &Boundary, xi: [f32; 3]) -> bool {
 /// `wall_kappa` with the hydrostatic term for fluid particles in any order (binned here):
 /// `pos` and `kappa` (m^2/s^2) per particle, as read back or held by the twin.
 pub fn wall_kappa_of(p: &SimParams, pos: &[[f32; 4]], kappa: &[f32], bnd: &Boundary) -> Vec<f32> {
-    if p.wall_pressure != WALL_ADAMI {
-        return vec![0.0; bnd.pos.len()];
-    }
     let keys = cells::cells(p, pos);
     let zero = vec![[0.0f32; 4]; pos.len()];
     let ids: Vec<u32> = (0..pos.len() as u32).collect();

@@ -153,6 +153,16 @@ fn dfsph_column_at_a_wider_support_never_gains_energy() {
     column_energy(&["simulation.smoothing_ratio=3"]);
 }
 
+/// The same column with Adami et al. 2012's wall pressure (`simulation.wall_pressure = "adami"`).
+/// Not met: with the default surface tension (`gamma = 0.5`) the energy rises 0.17 % above E0
+/// within the first frame (measured 2026-12-18); with `gamma = 0.061` (water's sigma at h = 2 cm;
+/// at this column's h = 1.67 cm it is 0.088) it does not rise (E/E0 = 0.64 at 0.6 s). docs/physics.md, "Wall pressure".
+#[test]
+#[ignore]
+fn dfsph_column_with_adami_walls_never_gains_energy() {
+    column_energy(&["simulation.wall_pressure=\"adami\""]);
+}
+
 /// `dfsph_column_never_gains_energy` with scene overrides.
 fn column_energy(overrides: &[&str]) {
     let mut run = Run::new(setup_of(&column(0.1, 12, 3), overrides));

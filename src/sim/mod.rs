@@ -237,6 +237,42 @@ struct FlowStages {
     drain: Option<drain::DrainStage>,
 }
 
+/// The step's stages: the CPU twin (`Backend::Cpu`, or `Auto` on a CPU adapter), or the GPU
+/// stages over `b`, DFSPH's when the scene's solver is DFSPH.
+fn engine(ctx: &GpuContext, setup: &SimSetup, b: &Buffers, step_cfg: StepCfg) -> Result<Engine> {
+    let n = setup.params.num_particles;
+    let cpu = match setup.backend {
+        Backend::Cpu => true,
+        Backend::Gpu => false,
+        Backend::Auto => ctx.info.device_type == wgpu::DeviceType::Cpu,
+    };
+    Ok(if cpu {
+        let twin = CpuSim::new(setup.params, setup.pos.clone(), setup.vel.clone()).with_boundary(&setup.boundary);
+        let mut twin = twin.with_bodies(setup.bodies.clone(), setup.obstacles.packed.clone());
+        twin.table = setup.table;
+        twin.step_cfg = step_cfg;
+        twin.diffuse = setup.diffuse.map(crate::cpu::diffuse::Twin::new);
+        Engine::Cpu(Box::new(twin))
+    } else {
+        let sort = sort::Sort::new(ctx, b)?;
+        let ranges = ranges::build(ctx, b)?;
+        let (particles, levels) = sort.args(n);
+        let timestep = timestep::Timestep::new(ctx, b, n, particles, ranges.args(setup.params.grid_dims[3]), &levels)?;
+        let dfsph = if setup.params.solver == SOLVER_DFSPH { Some(Box::new(DfsphStages::new(ctx, b, setup)?)) } else { None };
+        Engine::Gpu(Box::new(GpuStages {
+            cells: cells::build(ctx, b)?,
+            sort,
+            ranges,
+            density: density::build(ctx, b)?,
+            normals: normals::build(ctx, b)?,
+            forces: forces::build(ctx, b)?,
+            integrate: integrate::build(ctx, b)?,
+            timestep,
+            dfsph,
+        }))
+    })
+}
+
 impl Simulation {
     /// Uploads the initial particles and runs the analysis stages once, so the first frame
     /// already has densities, normals and surface classes.
@@ -266,37 +302,7 @@ impl Simulation {
         ctx.queue.write_buffer(&buffers.pos, 0, bytemuck::cast_slice(&setup.pos));
         ctx.queue.write_buffer(&buffers.vel, 0, bytemuck::cast_slice(&setup.vel));
         ctx.queue.write_buffer(&buffers.ids, 0, bytemuck::cast_slice(&ids));
-        let b = &buffers;
-        let cpu = match setup.backend {
-            Backend::Cpu => true,
-            Backend::Gpu => false,
-            Backend::Auto => ctx.info.device_type == wgpu::DeviceType::Cpu,
-        };
-        let engine = if cpu {
-            let twin = CpuSim::new(setup.params, setup.pos.clone(), setup.vel.clone()).with_boundary(&setup.boundary);
-            let mut twin = twin.with_bodies(setup.bodies.clone(), setup.obstacles.packed.clone());
-            twin.table = setup.table;
-            twin.step_cfg = step_cfg;
-            twin.diffuse = setup.diffuse.map(crate::cpu::diffuse::Twin::new);
-            Engine::Cpu(Box::new(twin))
-        } else {
-            let sort = sort::Sort::new(ctx, b)?;
-            let ranges = ranges::build(ctx, b)?;
-            let (particles, levels) = sort.args(n as u32);
-            let timestep = timestep::Timestep::new(ctx, b, n as u32, particles, ranges.args(setup.params.grid_dims[3]), &levels)?;
-            let dfsph = if setup.params.solver == SOLVER_DFSPH { Some(Box::new(DfsphStages::new(ctx, b, setup)?)) } else { None };
-            Engine::Gpu(Box::new(GpuStages {
-                cells: cells::build(ctx, b)?,
-                sort,
-                ranges,
-                density: density::build(ctx, b)?,
-                normals: normals::build(ctx, b)?,
-                forces: forces::build(ctx, b)?,
-                integrate: integrate::build(ctx, b)?,
-                timestep,
-                dfsph,
-            }))
-        };
+        let engine = engine(ctx, setup, &buffers, step_cfg)?;
         let motion = match (&engine, &setup.bodies) {
             (Engine::Gpu(_), Some(bo)) => Some((Box::new(motion::Motion::new(ctx, &buffers, &setup.params, bo, &setup.obstacles.packed)?), bo.clone())),
             _ => None,

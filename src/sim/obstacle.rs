@@ -494,21 +494,8 @@ impl SdfGrid {
         // Triangles bucketed on a coarse grid of edge `band` over the nodes.
         let bucket = f64::from(band.max(s));
         let bdims = [0, 1, 2].map(|a| ((f64::from(dims[a]) * f64::from(s)) / bucket).ceil().max(1.0) as i64 + 1);
-        let bidx = |x: f64, a: usize| (((x - f64::from(origin[a])) / bucket).floor() as i64).clamp(0, bdims[a] - 1);
-        let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); (bdims[0] * bdims[1] * bdims[2]) as usize];
-        for (ti, t) in m.tris.iter().enumerate() {
-            let v = t.map(|i| m.verts[i as usize]);
-            let tlo = v[0].min(v[1]).min(v[2]);
-            let thi = v[0].max(v[1]).max(v[2]);
-            let r: Vec<(i64, i64)> = (0..3).map(|a| (bidx(f64::from(tlo[a]) - bucket, a), bidx(f64::from(thi[a]) + bucket, a))).collect();
-            for z in r[2].0..=r[2].1 {
-                for y in r[1].0..=r[1].1 {
-                    for x in r[0].0..=r[0].1 {
-                        buckets[(x + bdims[0] * (y + bdims[1] * z)) as usize].push(ti as u32);
-                    }
-                }
-            }
-        }
+        let bidx = |x: f64, a: usize| bucket_index(x, origin[a], bucket, bdims[a]);
+        let buckets = bucket_triangles(m, origin, bucket, bdims);
         let v64: Vec<[f64; 3]> = m.verts.iter().map(|v| [f64::from(v.x), f64::from(v.y), f64::from(v.z)]).collect();
         let (nx, ny, nz) = (dims[0] as usize, dims[1] as usize, dims[2] as usize);
         let total = nx * ny * nz;
@@ -548,33 +535,10 @@ impl SdfGrid {
         let dist: Vec<f64> = dist_sign.iter().map(|d| d.0).collect();
         // Off-band nodes take the sign of their connected region (6-neighbours), found by the
         // winding number at its first node.
-        let in_band: Vec<bool> = dist_sign.iter().map(|d| d.1.is_some()).collect();
-        let mut inside: Vec<Option<bool>> = dist_sign.iter().map(|d| d.1).collect();
-        let mut stack = Vec::new();
-        for start in 0..total {
-            if inside[start].is_some() {
-                continue;
-            }
-            let sign = winding_number(m, node((start % nx) as u32, ((start / nx) % ny) as u32, (start / (nx * ny)) as u32)).abs() > 0.5;
-            inside[start] = Some(sign);
-            stack.push(start);
-            while let Some(n) = stack.pop() {
-                let (i, j, k) = (n % nx, (n / nx) % ny, n / (nx * ny));
-                let mut visit = |q: usize| {
-                    if !in_band[q] && inside[q].is_none() {
-                        inside[q] = Some(sign);
-                        stack.push(q);
-                    }
-                };
-                if i > 0 { visit(n - 1); }
-                if i + 1 < nx { visit(n + 1); }
-                if j > 0 { visit(n - nx); }
-                if j + 1 < ny { visit(n + nx); }
-                if k > 0 { visit(n - nx * ny); }
-                if k + 1 < nz { visit(n + nx * ny); }
-            }
-        }
-        let values = dist.iter().zip(&inside).map(|(&d, s)| if s.unwrap_or(false) { -(d as f32) } else { d as f32 }).collect();
+        let inside = fill_off_band(&dist_sign, [nx, ny, nz], |n| {
+            winding_number(m, node((n % nx) as u32, ((n / nx) % ny) as u32, (n / (nx * ny)) as u32)).abs() > 0.5
+        });
+        let values = dist.iter().zip(&inside).map(|(&d, &inner)| if inner { -(d as f32) } else { d as f32 }).collect();
         SdfGrid { origin, first, dims, cell: s, band, values }
     }
 
@@ -592,6 +556,78 @@ impl SdfGrid {
             lattice(lattice_min.z, s, self.first[2] + i64::from(k)),
         )
     }
+}
+
+/// The coarse bucket (of edge `bucket`, from `origin` along axis `a`'s `bdim` buckets) holding `x`.
+fn bucket_index(x: f64, origin: f32, bucket: f64, bdim: i64) -> i64 {
+    (((x - f64::from(origin)) / bucket).floor() as i64).clamp(0, bdim - 1)
+}
+
+/// Per coarse bucket (x fastest), the triangles whose bounds grown by one bucket reach it, in
+/// the mesh's order.
+fn bucket_triangles(m: &TriMesh, origin: Vec3, bucket: f64, bdims: [i64; 3]) -> Vec<Vec<u32>> {
+    let bidx = |x: f64, a: usize| bucket_index(x, origin[a], bucket, bdims[a]);
+    let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); (bdims[0] * bdims[1] * bdims[2]) as usize];
+    for (ti, t) in m.tris.iter().enumerate() {
+        let v = t.map(|i| m.verts[i as usize]);
+        let tlo = v[0].min(v[1]).min(v[2]);
+        let thi = v[0].max(v[1]).max(v[2]);
+        let r: Vec<(i64, i64)> = (0..3).map(|a| (bidx(f64::from(tlo[a]) - bucket, a), bidx(f64::from(thi[a]) + bucket, a))).collect();
+        for z in r[2].0..=r[2].1 {
+            for y in r[1].0..=r[1].1 {
+                for x in r[0].0..=r[0].1 {
+                    buckets[(x + bdims[0] * (y + bdims[1] * z)) as usize].push(ti as u32);
+                }
+            }
+        }
+    }
+    buckets
+}
+
+/// Inside (true) or outside per node of a `dims` grid (x fastest): a node within the band keeps
+/// its own sign (`dist_sign`'s `Some`); the off-band nodes take the sign of their connected
+/// off-band region (6-neighbours), `sign_at` of the region's first node in index order.
+fn fill_off_band(dist_sign: &[(f64, Option<bool>)], dims: [usize; 3], sign_at: impl Fn(usize) -> bool) -> Vec<bool> {
+    let [nx, ny, nz] = dims;
+    let in_band: Vec<bool> = dist_sign.iter().map(|d| d.1.is_some()).collect();
+    let mut inside: Vec<Option<bool>> = dist_sign.iter().map(|d| d.1).collect();
+    let mut stack = Vec::new();
+    for start in 0..inside.len() {
+        if inside[start].is_some() {
+            continue;
+        }
+        let sign = sign_at(start);
+        inside[start] = Some(sign);
+        stack.push(start);
+        while let Some(n) = stack.pop() {
+            let (i, j, k) = (n % nx, (n / nx) % ny, n / (nx * ny));
+            let mut visit = |q: usize| {
+                if !in_band[q] && inside[q].is_none() {
+                    inside[q] = Some(sign);
+                    stack.push(q);
+                }
+            };
+            if i > 0 {
+                visit(n - 1);
+            }
+            if i + 1 < nx {
+                visit(n + 1);
+            }
+            if j > 0 {
+                visit(n - nx);
+            }
+            if j + 1 < ny {
+                visit(n + nx);
+            }
+            if k > 0 {
+                visit(n - nx * ny);
+            }
+            if k + 1 < nz {
+                visit(n + nx * ny);
+            }
+        }
+    }
+    inside.into_iter().map(|s| s.unwrap_or(false)).collect()
 }
 
 /// The solids as the projection reads them: one `SolidGpu` per obstacle (a `KIND_NONE` entry
@@ -802,94 +838,108 @@ impl Obstacles {
 /// The triangles the renderer draws for a solid: (position, normal) per vertex, three per
 /// triangle, world space. Spheres and cylinders are tessellated with `segments` around.
 pub fn triangles(so: &Solid, segments: u32) -> Vec<([f32; 3], [f32; 3])> {
-    let mut out: Vec<([f32; 3], [f32; 3])> = Vec::new();
-    let place = |p: Vec3| (so.rot * p + so.trans).to_array();
-    let turn = |n: Vec3| (so.rot * n).normalize_or_zero().to_array();
     let seg = segments.max(8);
-    match &so.kind {
-        SolidKind::Box { half } => {
-            for a in 0..3 {
-                for sign in [-1.0f32, 1.0] {
-                    let mut n = Vec3::ZERO;
-                    n[a] = sign;
-                    let (u, w) = ((a + 1) % 3, (a + 2) % 3);
-                    let corner = |cu: f32, cw: f32| {
-                        let mut p = Vec3::ZERO;
-                        p[a] = sign * half[a];
-                        p[u] = cu * half[u];
-                        p[w] = cw * half[w];
-                        p
-                    };
-                    let q = [corner(-1.0, -1.0), corner(1.0, -1.0), corner(1.0, 1.0), corner(-1.0, 1.0)];
-                    let order: [usize; 6] = if sign > 0.0 { [0, 1, 2, 0, 2, 3] } else { [0, 2, 1, 0, 3, 2] };
-                    for i in order {
-                        out.push((place(q[i]), turn(n)));
-                    }
-                }
-            }
-        }
-        SolidKind::Sphere { radius } => {
-            let rings = seg / 2;
-            let dir = |i: u32, j: u32| {
-                let th = std::f32::consts::PI * i as f32 / rings as f32;
-                let ph = 2.0 * std::f32::consts::PI * j as f32 / seg as f32;
-                Vec3::new(th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin())
+    let local = match &so.kind {
+        SolidKind::Box { half } => box_triangles(*half),
+        SolidKind::Sphere { radius } => sphere_triangles(*radius, seg),
+        SolidKind::Cylinder { radius, half_height } => cylinder_triangles(*radius, *half_height, seg),
+        // A mesh's vertices are in world space already.
+        SolidKind::Mesh(m) => return mesh_triangles(m),
+    };
+    local.into_iter().map(|(p, n)| ((so.rot * p + so.trans).to_array(), (so.rot * n).normalize_or_zero().to_array())).collect()
+}
+
+/// A box's 12 triangles in its local frame (half edges `half`), outward windings and face normals.
+fn box_triangles(half: Vec3) -> Vec<(Vec3, Vec3)> {
+    let mut out = Vec::with_capacity(36);
+    for a in 0..3 {
+        for sign in [-1.0f32, 1.0] {
+            let mut n = Vec3::ZERO;
+            n[a] = sign;
+            let (u, w) = ((a + 1) % 3, (a + 2) % 3);
+            let corner = |cu: f32, cw: f32| {
+                let mut p = Vec3::ZERO;
+                p[a] = sign * half[a];
+                p[u] = cu * half[u];
+                p[w] = cw * half[w];
+                p
             };
-            for i in 0..rings {
-                for j in 0..seg {
-                    let q = [dir(i, j), dir(i + 1, j), dir(i + 1, j + 1), dir(i, j + 1)];
-                    for t in [[0usize, 2, 1], [0, 3, 2]] {
-                        for k in t {
-                            out.push((place(q[k] * *radius), turn(q[k])));
-                        }
-                    }
+            let q = [corner(-1.0, -1.0), corner(1.0, -1.0), corner(1.0, 1.0), corner(-1.0, 1.0)];
+            let order: [usize; 6] = if sign > 0.0 { [0, 1, 2, 0, 2, 3] } else { [0, 2, 1, 0, 3, 2] };
+            for i in order {
+                out.push((q[i], n));
+            }
+        }
+    }
+    out
+}
+
+/// A sphere of `radius` tessellated in `seg / 2` rings of `seg` segments, local frame, with its
+/// radial normals.
+fn sphere_triangles(radius: f32, seg: u32) -> Vec<(Vec3, Vec3)> {
+    let rings = seg / 2;
+    let dir = |i: u32, j: u32| {
+        let th = std::f32::consts::PI * i as f32 / rings as f32;
+        let ph = 2.0 * std::f32::consts::PI * j as f32 / seg as f32;
+        Vec3::new(th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin())
+    };
+    let mut out = Vec::new();
+    for i in 0..rings {
+        for j in 0..seg {
+            let q = [dir(i, j), dir(i + 1, j), dir(i + 1, j + 1), dir(i, j + 1)];
+            for t in [[0usize, 2, 1], [0, 3, 2]] {
+                for k in t {
+                    out.push((q[k] * radius, q[k]));
                 }
             }
         }
-        SolidKind::Cylinder { radius, half_height } => {
-            let ring = |j: u32| {
-                let ph = 2.0 * std::f32::consts::PI * j as f32 / seg as f32;
-                Vec3::new(ph.cos(), 0.0, ph.sin())
-            };
-            let (r, hh) = (*radius, *half_height);
-            for j in 0..seg {
-                let (a, b) = (ring(j), ring(j + 1));
-                let (a0, a1, b0, b1) = (a * r - Vec3::Y * hh, a * r + Vec3::Y * hh, b * r - Vec3::Y * hh, b * r + Vec3::Y * hh);
-                for (p, n) in [(a0, a), (a1, a), (b1, b), (a0, a), (b1, b), (b0, b)] {
-                    out.push((place(p), turn(n)));
-                }
-                for (y, n) in [(hh, Vec3::Y), (-hh, -Vec3::Y)] {
-                    let c = Vec3::Y * y;
-                    let (pa, pb) = (a * r + c, b * r + c);
-                    let tri = if y > 0.0 { [c, pb, pa] } else { [c, pa, pb] };
-                    for p in tri {
-                        out.push((place(p), turn(n)));
-                    }
-                }
-            }
+    }
+    out
+}
+
+/// A cylinder along local y (`radius`, `half_height`) in `seg` segments: the side with radial
+/// normals and both caps.
+fn cylinder_triangles(r: f32, hh: f32, seg: u32) -> Vec<(Vec3, Vec3)> {
+    let ring = |j: u32| {
+        let ph = 2.0 * std::f32::consts::PI * j as f32 / seg as f32;
+        Vec3::new(ph.cos(), 0.0, ph.sin())
+    };
+    let mut out = Vec::new();
+    for j in 0..seg {
+        let (a, b) = (ring(j), ring(j + 1));
+        let (a0, a1, b0, b1) = (a * r - Vec3::Y * hh, a * r + Vec3::Y * hh, b * r - Vec3::Y * hh, b * r + Vec3::Y * hh);
+        out.extend([(a0, a), (a1, a), (b1, b), (a0, a), (b1, b), (b0, b)]);
+        for (y, n) in [(hh, Vec3::Y), (-hh, -Vec3::Y)] {
+            let c = Vec3::Y * y;
+            let (pa, pb) = (a * r + c, b * r + c);
+            let tri = if y > 0.0 { [c, pb, pa] } else { [c, pa, pb] };
+            out.extend(tri.map(|p| (p, n)));
         }
-        SolidKind::Mesh(m) => {
-            // Smooth normals: area-weighted face normals summed per welded vertex.
-            let mut canon: HashMap<[u32; 3], usize> = HashMap::new();
-            let id: Vec<usize> = m.verts.iter().enumerate().map(|(i, v)| *canon.entry(v.to_array().map(f32::to_bits)).or_insert(i)).collect();
-            let mut normals = vec![Vec3::ZERO; m.verts.len()];
-            for t in &m.tris {
-                let [a, b, c] = t.map(|i| m.verts[i as usize]);
-                let n = (b - a).cross(c - a);
-                for &i in t {
-                    normals[id[i as usize]] += n;
-                }
-            }
-            for t in &m.tris {
-                let [a, b, c] = t.map(|i| m.verts[i as usize]);
-                let face = (b - a).cross(c - a).normalize_or_zero();
-                for &i in t {
-                    let n = normals[id[i as usize]].normalize_or_zero();
-                    // Sharp creases (a box exported as a mesh) keep the face normal.
-                    let n = if n.dot(face) < 0.7 { face } else { n };
-                    out.push((m.verts[i as usize].to_array(), n.to_array()));
-                }
-            }
+    }
+    out
+}
+
+/// A mesh's triangles in world space with smooth normals: area-weighted face normals summed per
+/// welded vertex; sharp creases (a box exported as a mesh) keep the face normal.
+fn mesh_triangles(m: &TriMesh) -> Vec<([f32; 3], [f32; 3])> {
+    let mut canon: HashMap<[u32; 3], usize> = HashMap::new();
+    let id: Vec<usize> = m.verts.iter().enumerate().map(|(i, v)| *canon.entry(v.to_array().map(f32::to_bits)).or_insert(i)).collect();
+    let mut normals = vec![Vec3::ZERO; m.verts.len()];
+    for t in &m.tris {
+        let [a, b, c] = t.map(|i| m.verts[i as usize]);
+        let n = (b - a).cross(c - a);
+        for &i in t {
+            normals[id[i as usize]] += n;
+        }
+    }
+    let mut out = Vec::with_capacity(3 * m.tris.len());
+    for t in &m.tris {
+        let [a, b, c] = t.map(|i| m.verts[i as usize]);
+        let face = (b - a).cross(c - a).normalize_or_zero();
+        for &i in t {
+            let n = normals[id[i as usize]].normalize_or_zero();
+            let n = if n.dot(face) < 0.7 { face } else { n };
+            out.push((m.verts[i as usize].to_array(), n.to_array()));
         }
     }
     out

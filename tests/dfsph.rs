@@ -155,8 +155,13 @@ fn dfsph_column_at_a_wider_support_never_gains_energy() {
 
 /// The same column with Adami et al. 2012's wall pressure (`simulation.wall_pressure = "adami"`).
 /// Not met: with the default surface tension (`gamma = 0.5`) the energy rises 0.17 % above E0
-/// within the first frame (measured 2026-12-18); with `gamma = 0.061` (water's sigma at h = 2 cm;
-/// at this column's h = 1.67 cm it is 0.088) it does not rise (E/E0 = 0.64 at 0.6 s). docs/physics.md, "Wall pressure".
+/// by the end of the first frame (measured 2026-12-18), and per substep it peaks at +0.75 % at
+/// the 7th (+1.7 % at `gamma = 1`). Surface tension drives it: with it off, or at
+/// `gamma = 0.061` (water's sigma at h = 2 cm; at this column's h = 1.67 cm it is 0.088), the
+/// energy only falls (E/E0 = 0.64 at 0.6 s). With the mirrored walls (the default) and
+/// `gamma = 0.5` it also rises within the first frame, by 0.07 % at the 7th substep, and is back
+/// below E0 by the frame's end, where `column_energy` looks. Akinci's cohesion pulls the lattice
+/// together, and its pair potential's energy is not in K + P. docs/physics.md, "Wall pressure".
 #[test]
 #[ignore]
 fn dfsph_column_with_adami_walls_never_gains_energy() {

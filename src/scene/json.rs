@@ -912,35 +912,7 @@ fn rigid_bodies(root: &mut Obj, t: &mut Table, cx: &mut Cx) -> Result<Vec<Value>
         if is_wall {
             cx.note(&b.key("isWall"), "true is not used: tidal draws every obstacle (SPlisHSPlasH does not render walls)");
         }
-        let mut o = Table::new();
-        match geo {
-            Geometry::Box(lo, hi) => {
-                // The box's centre in the file is its local origin in tidal's schema.
-                let c = 0.5 * (lo + hi);
-                o.insert("shape".into(), Value::String("box".into()));
-                o.insert("size".into(), floats(hi - lo));
-                o.insert("translation".into(), floats(q * (s * c) + tr));
-            }
-            Geometry::Other(..) => {
-                o.insert("shape".into(), Value::String("mesh".into()));
-                o.insert("mesh".into(), Value::String(file.clone()));
-                o.insert("translation".into(), floats(tr));
-            }
-        }
-        if angle != 0.0 {
-            o.insert("axis".into(), floats(axis));
-            o.insert("angle".into(), float(angle.to_degrees()));
-        }
-        if s != DVec3::ONE {
-            o.insert("scale".into(), floats(s));
-        }
-        if let Some(d) = density {
-            if o.get("shape").and_then(Value::as_str) != Some("box") {
-                return Err(cx.err(&dynamic_path, format!("true with the mesh {file}: tidal's dynamic bodies are boxes, spheres and cylinders; give a box mesh or set it to false")));
-            }
-            o.insert("dynamic".into(), Value::Boolean(true));
-            o.insert("density".into(), float(d));
-        }
+        let o = obstacle_table(&geo, &file, (q, s, tr), (axis, angle), density, &dynamic_path, cx)?;
         cx.from(&format!("obstacle[{}]", obstacles.len()), &b.path);
         obstacles.push(Value::Table(o));
         b.finish(cx, |k| rigid_reason(k, false));
@@ -956,6 +928,42 @@ fn rigid_bodies(root: &mut Obj, t: &mut Table, cx: &mut Cx) -> Result<Vec<Value>
     Ok(obstacles)
 }
 
+/// A (not inverted) rigid body as an `[[obstacle]]` table: a box mesh as a box (its centre
+/// placed by the pose `(q, s, tr)`), any other mesh by file; the rotation as axis and angle, the
+/// scale, and `density` for a dynamic body, which must be a box.
+fn obstacle_table(geo: &Geometry, file: &str, (q, s, tr): (DQuat, DVec3, DVec3), (axis, angle): (DVec3, f64), density: Option<f64>, dynamic_path: &str, cx: &Cx) -> Result<Table> {
+    let mut o = Table::new();
+    match *geo {
+        Geometry::Box(lo, hi) => {
+            // The box's centre in the file is its local origin in tidal's schema.
+            let c = 0.5 * (lo + hi);
+            o.insert("shape".into(), Value::String("box".into()));
+            o.insert("size".into(), floats(hi - lo));
+            o.insert("translation".into(), floats(q * (s * c) + tr));
+        }
+        Geometry::Other(..) => {
+            o.insert("shape".into(), Value::String("mesh".into()));
+            o.insert("mesh".into(), Value::String(file.to_string()));
+            o.insert("translation".into(), floats(tr));
+        }
+    }
+    if angle != 0.0 {
+        o.insert("axis".into(), floats(axis));
+        o.insert("angle".into(), float(angle.to_degrees()));
+    }
+    if s != DVec3::ONE {
+        o.insert("scale".into(), floats(s));
+    }
+    if let Some(d) = density {
+        if o.get("shape").and_then(Value::as_str) != Some("box") {
+            return Err(cx.err(dynamic_path, format!("true with the mesh {file}: tidal's dynamic bodies are boxes, spheres and cylinders; give a box mesh or set it to false")));
+        }
+        o.insert("dynamic".into(), Value::Boolean(true));
+        o.insert("density".into(), float(d));
+    }
+    Ok(o)
+}
+
 fn rigid_reason(k: &str, domain: bool) -> &'static str {
     match k {
         "color" => "tidal draws obstacles in its own colour",
@@ -969,110 +977,14 @@ fn rigid_reason(k: &str, domain: bool) -> &'static str {
 
 /// The material of the fluid blocks' id (tidal has one fluid).
 fn materials(root: &mut Obj, ids: &[(String, String)], cfg: &Config, t: &mut Table, sim: &mut Table, cx: &mut Cx) -> Result<f64> {
-    let id = ids.first().map(|(i, _)| i.clone()).unwrap_or_else(|| default::ID.to_string());
-    if let Some((other, at)) = ids.iter().find(|(i, _)| *i != id) {
-        return Err(cx.err(at, format!("{other:?} is a second fluid phase (the first block's id is {id:?}); tidal simulates one fluid: give every block the same id")));
-    }
+    let mut m = fluid_material(root, ids, cx)?;
     let mut mat = Table::new();
-    let mut chosen: Option<Obj> = None;
-    for mut m in root.list("Materials", cx)? {
-        let mid = m.string("id", cx)?.unwrap_or_else(|| default::ID.to_string());
-        if mid == id && chosen.is_none() {
-            chosen = Some(m);
-        } else {
-            cx.note(&m.path, format!("the material {mid:?} is not used: no fluid block has its id"));
-            // Its keys are not reported one by one.
-            m.map.clear();
-        }
-    }
-    let mut m = chosen.unwrap_or_else(|| Obj::empty("Materials"));
     let rho_path = if m.has("density0") { m.key("density0") } else { "Configuration.density0".to_string() };
     let rho = m.num("density0", cx)?.or(cfg.density0).unwrap_or(default::DENSITY0);
     mat.insert("rest_density".into(), float(rho));
     cx.from("material.rest_density", &rho_path);
-
-    // A method's coefficients: in the block named after it (newer files), else flat (older ones).
-    fn coefficients<const N: usize>(m: &mut Obj, block: &str, keys: [&str; N], cx: &mut Cx) -> Result<[(Option<f64>, String); N]> {
-        let mut b = m.obj(block, cx)?;
-        let mut out: [(Option<f64>, String); N] = std::array::from_fn(|_| (None, String::new()));
-        for (o, key) in out.iter_mut().zip(keys) {
-            *o = match b.as_mut().filter(|b| b.has(key)) {
-                Some(b) => (b.num(key, cx)?, b.key(key)),
-                None => (m.num(key, cx)?, m.key(key)),
-            };
-        }
-        if let Some(b) = b {
-            b.finish(cx, |_| "");
-        }
-        Ok(out)
-    }
-
-    // Viscosity: the methods whose coefficient is the kinematic viscosity map to it.
-    let vm_path = m.key("viscosityMethod");
-    let vm = m.int("viscosityMethod", cx)?.unwrap_or(0);
-    let visc_names = ["None", "Standard viscosity", "Bender and Koschier 2017", "Peer et al. 2015", "Peer et al. 2016", "Takahashi et al. 2015 (improved)", "Weiler et al. 2018"];
-    match vm {
-        0 => {
-            mat.insert("viscosity".into(), float(0.0));
-            cx.from("material.viscosity", &vm_path);
-        }
-        1 | 5 | 6 => {
-            let name = visc_names[vm as usize];
-            let [(nu, p), (nb, pb)] = coefficients(&mut m, name, ["viscosity", "viscosityBoundary"], cx)?;
-            mat.insert("viscosity".into(), float(nu.unwrap_or(default::VISCOSITY)));
-            cx.from("material.viscosity", &p);
-            if vm != 1 {
-                cx.note(&vm_path, format!("{vm} ({name}, an implicit solve): tidal integrates the same kinematic viscosity explicitly (SPlisHSPlasH's standard form)"));
-            }
-            if let Some(nb) = nb.filter(|v| *v > 0.0) {
-                let mut d = t.get("domain").and_then(|v| v.as_table()).cloned().unwrap_or_default();
-                d.insert("slip".into(), Value::String("no-slip".into()));
-                t.insert("domain".into(), Value::Table(d));
-                cx.from("domain.slip", &pb);
-                cx.note(&pb, format!("{nb}: the walls are no-slip in tidal, at the fluid's viscosity (not a separate boundary coefficient)"));
-            }
-        }
-        2..=4 => {
-            return Err(cx.err(
-                &vm_path,
-                format!(
-                    "{vm} ({}) is not supported: its coefficient is not a kinematic viscosity; allowed: 0 (none), 1 (standard), 5 (Takahashi et al. 2015), 6 (Weiler et al. 2018)",
-                    visc_names[vm as usize]
-                ),
-            ))
-        }
-        v => return Err(cx.err(&vm_path, format!("{v} is not a viscosity method; allowed: 0..=6"))),
-    }
-
-    // Surface tension: Akinci et al. 2013 is tidal's DFSPH model.
-    let st_path = m.key("surfaceTensionMethod");
-    let st = m.int("surfaceTensionMethod", cx)?.unwrap_or(0);
-    let st_names = ["None", "Becker & Teschner 2007", "Akinci et al. 2013", "He et al. 2014", "Jeske et al. 2023", "Zorilla, Ritter, et al. 2020"];
-    match st {
-        0 => {
-            mat.insert("surface_tension_model".into(), Value::String("none".into()));
-            cx.from("material.surface_tension_model", &st_path);
-            if m.has("surfaceTension") {
-                cx.unused(&m.key("surfaceTension"), "surfaceTensionMethod is 0 (none)");
-                m.take("surfaceTension");
-            }
-        }
-        2 => {
-            if cfg.solver_wcsph {
-                return Err(cx.err(&st_path, "2 (Akinci et al. 2013) needs DFSPH in tidal (simulationMethod 4); its WCSPH has the paper's surface tension only"));
-            }
-            let [(k, p)] = coefficients(&mut m, st_names[2], ["surfaceTension"], cx)?;
-            mat.insert("surface_tension_model".into(), Value::String("akinci2013".into()));
-            mat.insert("surface_tension".into(), float(k.unwrap_or(default::SURFACE_TENSION)));
-            cx.from("material.surface_tension_model", &st_path);
-            cx.from("material.surface_tension", &p);
-        }
-        1 | 3..=5 => {
-            return Err(cx.err(&st_path, format!("{st} ({}) is not supported; allowed: 0 (none), 2 (Akinci et al. 2013)", st_names[st as usize])))
-        }
-        v => return Err(cx.err(&st_path, format!("{v} is not a surface tension method; allowed: 0..=5"))),
-    }
-
+    viscosity(&mut m, &mut mat, t, cx)?;
+    surface_tension(&mut m, &mut mat, cfg, cx)?;
     // XSPH: SPlisHSPlasH's default is 0 (off).
     let [(xsph, xp), (xb, xbp)] = coefficients(&mut m, "XSPH", ["xsph", "xsphBoundary"], cx)?;
     if xb.is_some_and(|x| x != 0.0) {
@@ -1112,6 +1024,118 @@ fn materials(root: &mut Obj, ids: &[(String, String)], cfg: &Config, t: &mut Tab
     });
     t.insert("material".into(), Value::Table(mat));
     Ok(rho)
+}
+
+/// The material of the scene's one fluid phase (the blocks' common id); a second phase is an
+/// error, the other materials are noted as unused.
+fn fluid_material(root: &mut Obj, ids: &[(String, String)], cx: &mut Cx) -> Result<Obj> {
+    let id = ids.first().map(|(i, _)| i.clone()).unwrap_or_else(|| default::ID.to_string());
+    if let Some((other, at)) = ids.iter().find(|(i, _)| *i != id) {
+        return Err(cx.err(at, format!("{other:?} is a second fluid phase (the first block's id is {id:?}); tidal simulates one fluid: give every block the same id")));
+    }
+    let mut chosen: Option<Obj> = None;
+    for mut m in root.list("Materials", cx)? {
+        let mid = m.string("id", cx)?.unwrap_or_else(|| default::ID.to_string());
+        if mid == id && chosen.is_none() {
+            chosen = Some(m);
+        } else {
+            cx.note(&m.path, format!("the material {mid:?} is not used: no fluid block has its id"));
+            // Its keys are not reported one by one.
+            m.map.clear();
+        }
+    }
+    Ok(chosen.unwrap_or_else(|| Obj::empty("Materials")))
+}
+
+/// A method's coefficients: in the block named after it (newer files), else flat (older ones).
+fn coefficients<const N: usize>(m: &mut Obj, block: &str, keys: [&str; N], cx: &mut Cx) -> Result<[(Option<f64>, String); N]> {
+    let mut b = m.obj(block, cx)?;
+    let mut out: [(Option<f64>, String); N] = std::array::from_fn(|_| (None, String::new()));
+    for (o, key) in out.iter_mut().zip(keys) {
+        *o = match b.as_mut().filter(|b| b.has(key)) {
+            Some(b) => (b.num(key, cx)?, b.key(key)),
+            None => (m.num(key, cx)?, m.key(key)),
+        };
+    }
+    if let Some(b) = b {
+        b.finish(cx, |_| "");
+    }
+    Ok(out)
+}
+
+/// `viscosityMethod` and its coefficients: the methods whose coefficient is the kinematic
+/// viscosity map to `material.viscosity`, a boundary viscosity to no-slip walls.
+fn viscosity(m: &mut Obj, mat: &mut Table, t: &mut Table, cx: &mut Cx) -> Result<()> {
+    let vm_path = m.key("viscosityMethod");
+    let vm = m.int("viscosityMethod", cx)?.unwrap_or(0);
+    let visc_names = ["None", "Standard viscosity", "Bender and Koschier 2017", "Peer et al. 2015", "Peer et al. 2016", "Takahashi et al. 2015 (improved)", "Weiler et al. 2018"];
+    match vm {
+        0 => {
+            mat.insert("viscosity".into(), float(0.0));
+            cx.from("material.viscosity", &vm_path);
+        }
+        1 | 5 | 6 => {
+            let name = visc_names[vm as usize];
+            let [(nu, p), (nb, pb)] = coefficients(m, name, ["viscosity", "viscosityBoundary"], cx)?;
+            mat.insert("viscosity".into(), float(nu.unwrap_or(default::VISCOSITY)));
+            cx.from("material.viscosity", &p);
+            if vm != 1 {
+                cx.note(&vm_path, format!("{vm} ({name}, an implicit solve): tidal integrates the same kinematic viscosity explicitly (SPlisHSPlasH's standard form)"));
+            }
+            if let Some(nb) = nb.filter(|v| *v > 0.0) {
+                let mut d = t.get("domain").and_then(|v| v.as_table()).cloned().unwrap_or_default();
+                d.insert("slip".into(), Value::String("no-slip".into()));
+                t.insert("domain".into(), Value::Table(d));
+                cx.from("domain.slip", &pb);
+                cx.note(&pb, format!("{nb}: the walls are no-slip in tidal, at the fluid's viscosity (not a separate boundary coefficient)"));
+            }
+        }
+        2..=4 => {
+            return Err(cx.err(
+                &vm_path,
+                format!(
+                    "{vm} ({}) is not supported: its coefficient is not a kinematic viscosity; allowed: 0 (none), 1 (standard), 5 (Takahashi et al. 2015), 6 (Weiler et al. 2018)",
+                    visc_names[vm as usize]
+                ),
+            ))
+        }
+        v => return Err(cx.err(&vm_path, format!("{v} is not a viscosity method; allowed: 0..=6"))),
+    }
+
+    Ok(())
+}
+
+/// `surfaceTensionMethod`: Akinci et al. 2013 is tidal's DFSPH model.
+fn surface_tension(m: &mut Obj, mat: &mut Table, cfg: &Config, cx: &mut Cx) -> Result<()> {
+    let st_path = m.key("surfaceTensionMethod");
+    let st = m.int("surfaceTensionMethod", cx)?.unwrap_or(0);
+    let st_names = ["None", "Becker & Teschner 2007", "Akinci et al. 2013", "He et al. 2014", "Jeske et al. 2023", "Zorilla, Ritter, et al. 2020"];
+    match st {
+        0 => {
+            mat.insert("surface_tension_model".into(), Value::String("none".into()));
+            cx.from("material.surface_tension_model", &st_path);
+            if m.has("surfaceTension") {
+                cx.unused(&m.key("surfaceTension"), "surfaceTensionMethod is 0 (none)");
+                m.take("surfaceTension");
+            }
+        }
+        2 => {
+            if cfg.solver_wcsph {
+                return Err(cx.err(&st_path, "2 (Akinci et al. 2013) needs DFSPH in tidal (simulationMethod 4); its WCSPH has the paper's surface tension only"));
+            }
+            let [(k, p)] = coefficients(m, st_names[2], ["surfaceTension"], cx)?;
+            mat.insert("surface_tension_model".into(), Value::String("akinci2013".into()));
+            mat.insert("surface_tension".into(), float(k.unwrap_or(default::SURFACE_TENSION)));
+            cx.from("material.surface_tension_model", &st_path);
+            cx.from("material.surface_tension", &p);
+        }
+        1 | 3..=5 => {
+            return Err(cx.err(&st_path, format!("{st} ({}) is not supported; allowed: 0 (none), 2 (Akinci et al. 2013)", st_names[st as usize])))
+        }
+        v => return Err(cx.err(&st_path, format!("{v} is not a surface tension method; allowed: 0..=5"))),
+    }
+
+    Ok(())
 }
 
 /// The scene text SPlisHSPlasH reads, as tidal's schema. `origin` is the file (for messages and

@@ -63,18 +63,7 @@ impl ObstacleLayer {
 
     fn posed(ctx: &GpuContext, camera: &wgpu::Buffer, solids: &[Solid], posed: Option<(&[bool], &wgpu::Buffer)>, width: u32, height: u32) -> Result<ObstacleLayer> {
         let moving = |k: usize| posed.is_some_and(|(m, _)| m.get(k).copied().unwrap_or(false));
-        let verts: Vec<[f32; 7]> = solids
-            .iter()
-            .enumerate()
-            .flat_map(|(k, s)| {
-                if moving(k) {
-                    let local = Solid { rot: glam::Mat3::IDENTITY, trans: glam::Vec3::ZERO, ..s.clone() };
-                    triangles(&local, SEGMENTS).into_iter().map(|(p, n)| [p[0], p[1], p[2], n[0], n[1], n[2], f32::from_bits(k as u32)]).collect::<Vec<_>>()
-                } else {
-                    triangles(s, SEGMENTS).into_iter().map(|(p, n)| [p[0], p[1], p[2], n[0], n[1], n[2], f32::from_bits(STATIC)]).collect()
-                }
-            })
-            .collect();
+        let verts = vertices(solids, moving);
         let max = crate::scene::obstacle::MAX_MOVING as u64;
         let pose_buf = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("tidal.obstacles.poses"),
@@ -108,64 +97,7 @@ impl ObstacleLayer {
         });
         ctx.queue.write_buffer(&vb, 0, bytemuck::cast_slice(&verts));
         let scope = crate::gpu::kernel::ErrorScope::validation(ctx, "tidal.obstacles");
-        let bgl = ctx.device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("tidal.obstacles"),
-            entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::VERTEX,
-                    ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
-                    count: None,
-                },
-            ],
-        });
-        let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("tidal.obstacles"),
-            layout: &bgl,
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: camera.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: pose_buf.as_entire_binding() },
-            ],
-        });
-        let layout = ctx.device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("tidal.obstacles"),
-            bind_group_layouts: &[Some(&bgl)],
-            immediate_size: 0,
-        });
-        let attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Uint32];
-        let pipeline = ctx.device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("tidal.obstacles"),
-            layout: Some(&layout),
-            vertex: wgpu::VertexState {
-                module: &module.module,
-                entry_point: Some("vs"),
-                compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout { array_stride: 28, step_mode: wgpu::VertexStepMode::Vertex, attributes: &attrs })],
-            },
-            primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, cull_mode: None, ..Default::default() },
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: ZBUFFER_FORMAT,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &module.module,
-                entry_point: Some("fs"),
-                compilation_options: Default::default(),
-                targets: &[Some(OBSTACLE_COLOR_FORMAT.into()), Some(OBSTACLE_DEPTH_FORMAT.into())],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        let (pipeline, bind) = pipeline(ctx, &module, camera, &pose_buf);
         scope.finish()?;
         Ok(layer(Some((vb, count, pipeline, bind))))
     }
@@ -227,4 +159,85 @@ impl ObstacleLayer {
     pub fn bindings(&self) -> Vec<(&'static str, wgpu::BindingResource<'_>)> {
         vec![("obst_color", self.color.bind()), ("obst_depth", self.depth.bind())]
     }
+}
+
+/// The solids' triangles as vertices (position, normal, and the pose slot as bits: the moving
+/// solid's index, in its local frame, or `STATIC`, placed in world space).
+fn vertices(solids: &[Solid], moving: impl Fn(usize) -> bool) -> Vec<[f32; 7]> {
+    solids
+        .iter()
+        .enumerate()
+        .flat_map(|(k, s)| {
+            if moving(k) {
+                let local = Solid { rot: glam::Mat3::IDENTITY, trans: glam::Vec3::ZERO, ..s.clone() };
+                triangles(&local, SEGMENTS).into_iter().map(|(p, n)| [p[0], p[1], p[2], n[0], n[1], n[2], f32::from_bits(k as u32)]).collect::<Vec<_>>()
+            } else {
+                triangles(s, SEGMENTS).into_iter().map(|(p, n)| [p[0], p[1], p[2], n[0], n[1], n[2], f32::from_bits(STATIC)]).collect()
+            }
+        })
+        .collect()
+}
+
+/// The obstacle pass's pipeline (depth-tested triangles into the colour and depth targets) and
+/// its bind group (the camera, the poses).
+fn pipeline(ctx: &GpuContext, module: &Module, camera: &wgpu::Buffer, pose_buf: &wgpu::Buffer) -> (wgpu::RenderPipeline, wgpu::BindGroup) {
+    let bgl = ctx.device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("tidal.obstacles"),
+        entries: &[
+            wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
+                count: None,
+            },
+            wgpu::BindGroupLayoutEntry {
+                binding: 1,
+                visibility: wgpu::ShaderStages::VERTEX,
+                ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
+                count: None,
+            },
+        ],
+    });
+    let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("tidal.obstacles"),
+        layout: &bgl,
+        entries: &[
+            wgpu::BindGroupEntry { binding: 0, resource: camera.as_entire_binding() },
+            wgpu::BindGroupEntry { binding: 1, resource: pose_buf.as_entire_binding() },
+        ],
+    });
+    let layout = ctx.device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("tidal.obstacles"),
+        bind_group_layouts: &[Some(&bgl)],
+        immediate_size: 0,
+    });
+    let attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Uint32];
+    let pipeline = ctx.device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("tidal.obstacles"),
+        layout: Some(&layout),
+        vertex: wgpu::VertexState {
+            module: &module.module,
+            entry_point: Some("vs"),
+            compilation_options: Default::default(),
+            buffers: &[Some(wgpu::VertexBufferLayout { array_stride: 28, step_mode: wgpu::VertexStepMode::Vertex, attributes: &attrs })],
+        },
+        primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, cull_mode: None, ..Default::default() },
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: ZBUFFER_FORMAT,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::Less),
+            stencil: Default::default(),
+            bias: Default::default(),
+        }),
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: &module.module,
+            entry_point: Some("fs"),
+            compilation_options: Default::default(),
+            targets: &[Some(OBSTACLE_COLOR_FORMAT.into()), Some(OBSTACLE_DEPTH_FORMAT.into())],
+        }),
+        multiview_mask: None,
+        cache: None,
+    });
+    (pipeline, bind)
 }

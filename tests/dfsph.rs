@@ -154,22 +154,33 @@ fn dfsph_column_at_a_wider_support_never_gains_energy() {
 }
 
 /// The same column with Adami et al. 2012's wall pressure (`simulation.wall_pressure = "adami"`).
-/// Not met: with the default surface tension (`gamma = 0.5`) the energy rises 0.17 % above E0
-/// by the end of the first frame (measured 2026-12-18), and per substep it peaks at +0.75 % at
-/// the 7th (+1.7 % at `gamma = 1`). Surface tension drives it: with it off, or at
-/// `gamma = 0.061` (water's sigma at h = 2 cm; at this column's h = 1.67 cm it is 0.088), the
-/// energy only falls (E/E0 = 0.64 at 0.6 s). With the mirrored walls (the default) and
-/// `gamma = 0.5` it also rises within the first frame, by 0.07 % at the 7th substep, and is back
-/// below E0 by the frame's end, where `column_energy` looks. Akinci's cohesion pulls the lattice
-/// together, and its pair potential's energy is not in K + P. docs/physics.md, "Wall pressure".
+/// Counted without the cohesion's pair energy, K + P rose 0.17 % above E0 by the end of the first
+/// frame (+0.75 % at the 7th substep; +1.7 % at `gamma = 1`, and with the mirrored walls +0.07 %
+/// at `gamma = 0.5`, +0.63 % at 1): the column released the energy of Akinci's cohesion as the
+/// lattice pulled together. With that energy counted, the total never rises (measured per
+/// substep over 3 frames: at most -4.6e-4 E0 for adami, -6.0e-4 E0 for mirrored). The pair
+/// energy is not the whole story: at a support of three spacings
+/// (`dfsph_column_at_a_wider_support_never_gains_energy`) K + P only falls, but K + P plus it
+/// rises 3.7 % within the first frame (the nearest neighbours sit at q = 1/3, next to the
+/// cohesion's repulsive core below q = 0.27, and Akinci's curvature term does work no energy
+/// accounts for).
 #[test]
-#[ignore]
 fn dfsph_column_with_adami_walls_never_gains_energy() {
-    column_energy(&["simulation.wall_pressure=\"adami\""]);
+    column_energy_counting(&["simulation.wall_pressure=\"adami\""], true);
 }
 
 /// `dfsph_column_never_gains_energy` with scene overrides.
 fn column_energy(overrides: &[&str]) {
+    column_energy_counting(overrides, false);
+}
+
+/// `column_energy`, with the cohesion's pair energy (`cpu::energy::cohesion_energy`) counted in
+/// E when `cohesion` is set.
+fn column_energy_counting(overrides: &[&str], cohesion: bool) {
+    let energy = |t: &CpuSim| {
+        let (k, u) = energy(t);
+        (k, if cohesion { u + tidal::cpu::energy::cohesion_energy(&t.params, &t.pos) } else { u })
+    };
     let mut run = Run::new(setup_of(&column(0.1, 12, 3), overrides));
     // The surge's front particles, alone and below rest density, reach the far wall's face when
     // the surge hits it (about 0.25 s): counted and reported, not yet prevented.

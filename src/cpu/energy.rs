@@ -1,5 +1,6 @@
 //! Energy accounting of the WCSPH step (docs/physics.md, "Energy"): kinetic, gravitational
-//! potential and the equation of state's internal energy of a particle state, in joules.
+//! potential and the equation of state's internal energy of a particle state, in joules, and
+//! the pair energy of DFSPH's Akinci cohesion (`cohesion_energy`).
 //! A closed system (a dam break in a box) may only lose their sum; tests/energy.rs checks that
 //! on the GPU and on this CPU twin.
 
@@ -70,4 +71,74 @@ pub fn energy(p: &SimParams, table: &[[f32; 4]; WALL_TABLE_LEN], pos: &[[f32; 4]
     let r = ranges::ranges(p, &s.count, &s.offset);
     let dens = density::density(p, table, &s.pos_s, &r);
     energy_of(p, &s.pos_s, &s.vel_s, &dens)
+}
+
+/// `int_q^1 c(u) du` of Akinci et al. 2013's cohesion spline `c` (`C(r) = 32 / (pi h^3) c(r / h)`:
+/// `(1 - q)^3 q^3` above q = 1/2, `2 (1 - q)^3 q^3 - 1/64` below), from the antiderivative
+/// `F(q) = q^4 / 4 - 3 q^5 / 5 + q^6 / 2 - q^7 / 7` of `(1 - q)^3 q^3`.
+fn cohesion_tail(q: f64) -> f64 {
+    let f = |q: f64| q.powi(4) / 4.0 - 3.0 * q.powi(5) / 5.0 + q.powi(6) / 2.0 - q.powi(7) / 7.0;
+    if q >= 0.5 {
+        f(1.0) - f(q)
+    } else {
+        (f(1.0) - f(0.5)) + 2.0 * (f(0.5) - f(q)) - (0.5 - q) / 64.0
+    }
+}
+
+/// The energy of Akinci et al. 2013's cohesion as a pair potential, J: its force on i from j,
+/// `-gamma m^2 C(r) (x_i - x_j) / r` (`cpu::dfsph::nonpressure`, with the symmetrising factor
+/// `2 rho0 / (rho_i + rho_j)` taken as 1, exact at rest density), is `-grad_i` of the pair
+/// energy `gamma m^2 phi(r)`, `phi(r) = -int_r^h C = -(32 / (pi h^2)) int_{r/h}^1 c`. Returns
+/// `sum_{i<j, r_ij < h} gamma m^2 phi(r_ij)` over the fluid particles `pos` (any order; negative
+/// where the attraction dominates), 0 unless `p.st_model` is Akinci's. Akinci's curvature term
+/// is not the gradient of an energy and has no share here.
+pub fn cohesion_energy(p: &SimParams, pos: &[[f32; 4]]) -> f64 {
+    if p.st_model != crate::gpu::types::ST_AKINCI || pos.is_empty() {
+        return 0.0;
+    }
+    let keys = cells::cells(p, pos);
+    let zero = vec![[0.0f32; 4]; pos.len()];
+    let ids: Vec<u32> = (0..pos.len() as u32).collect();
+    let s = sort::sort(p, &keys, pos, &zero, &ids);
+    let r = ranges::ranges(p, &s.count, &s.offset);
+    let h = f64::from(p.h);
+    let c = f64::from(p.surface_tension) * f64::from(p.mass).powi(2) * 32.0 / (std::f64::consts::PI * h * h);
+    // Per particle in the sorted order, then summed in that order: the same on every run.
+    let per: Vec<f64> = (0..s.pos_s.len())
+        .map(|i| {
+            let mut u = 0.0f64;
+            crate::cpu::for_each_neighbour(p, &s.pos_s, &r, crate::cpu::xyz(s.pos_s[i]), |j, _, r2| {
+                if j != i {
+                    u -= c * cohesion_tail(f64::from(r2).sqrt() / h);
+                }
+            });
+            u
+        })
+        .collect();
+    0.5 * per.iter().sum::<f64>()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::cohesion_tail;
+    use crate::cpu::dfsph::nonpressure::cohesion;
+
+    /// The pair energy's slope is the cohesion force: `d phi / dr = C(r)` with
+    /// `phi(r) = -(32 / (pi h^2)) cohesion_tail(r / h)`, by central differences on both branches
+    /// of the spline (to 1e-5 of C's largest value: f32 `cohesion` against the f64 tail), and
+    /// `phi(h) = 0`.
+    #[test]
+    fn cohesion_energy_is_the_potential_of_the_cohesion_force() {
+        let h = 0.02f64;
+        let c32 = 32.0 / (std::f64::consts::PI * h.powi(3));
+        let phi = |r: f64| -(32.0 / (std::f64::consts::PI * h * h)) * cohesion_tail(r / h);
+        let scale = c32 / 64.0;
+        for q in [0.05, 0.2, 0.35, 0.49, 0.51, 0.6, 0.75, 0.9, 0.99] {
+            let (r, e) = (q * h, 1e-7);
+            let slope = (phi(r + e) - phi(r - e)) / (2.0 * e);
+            let c = f64::from(cohesion(h as f32, c32 as f32, r as f32));
+            assert!((slope - c).abs() <= 1e-5 * scale, "q = {q}: d phi / dr = {slope}, C = {c}");
+        }
+        assert!(phi(h).abs() < 1e-12 && cohesion_tail(1.0) == 0.0);
+    }
 }

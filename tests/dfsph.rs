@@ -160,10 +160,11 @@ fn dfsph_column_at_a_wider_support_never_gains_energy() {
 /// lattice pulled together. With that energy counted, the total never rises (measured per
 /// substep over 3 frames: at most -4.6e-4 E0 for adami, -6.0e-4 E0 for mirrored). The pair
 /// energy is not the whole story: at a support of three spacings
-/// (`dfsph_column_at_a_wider_support_never_gains_energy`) K + P only falls, but K + P plus it
-/// rises 3.7 % within the first frame (the nearest neighbours sit at q = 1/3, next to the
-/// cohesion's repulsive core below q = 0.27, and Akinci's curvature term does work no energy
-/// accounts for).
+/// (`dfsph_column_at_a_wider_support_never_gains_energy`) K + P falls at every frame's end, but
+/// K + P plus it is 3.7 % above E0 after the first frame. Not explained yet: the nearest
+/// neighbours sit at q = 1/3 there, next to the cohesion's repulsive core (below q = 0.27), and
+/// the candidates are Akinci's curvature term (not the gradient of an energy) and the
+/// symmetrising factor taken as 1.
 #[test]
 fn dfsph_column_with_adami_walls_never_gains_energy() {
     column_energy_counting(&["simulation.wall_pressure=\"adami\""], true);

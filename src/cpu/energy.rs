@@ -96,18 +96,15 @@ pub fn cohesion_energy(p: &SimParams, pos: &[[f32; 4]]) -> f64 {
     if p.st_model != crate::gpu::types::ST_AKINCI || pos.is_empty() {
         return 0.0;
     }
-    let keys = cells::cells(p, pos);
-    let zero = vec![[0.0f32; 4]; pos.len()];
-    let ids: Vec<u32> = (0..pos.len() as u32).collect();
-    let s = sort::sort(p, &keys, pos, &zero, &ids);
-    let r = ranges::ranges(p, &s.count, &s.offset);
+    // Binned into the grid as the boundary particles are (positions only).
+    let b = crate::cpu::dfsph::Boundary::new(p, pos);
     let h = f64::from(p.h);
     let c = f64::from(p.surface_tension) * f64::from(p.mass).powi(2) * 32.0 / (std::f64::consts::PI * h * h);
     // Per particle in the sorted order, then summed in that order: the same on every run.
-    let per: Vec<f64> = (0..s.pos_s.len())
+    let per: Vec<f64> = (0..b.pos.len())
         .map(|i| {
             let mut u = 0.0f64;
-            crate::cpu::for_each_neighbour(p, &s.pos_s, &r, crate::cpu::xyz(s.pos_s[i]), |j, _, r2| {
+            crate::cpu::for_each_neighbour(p, &b.pos, &b.ranges, crate::cpu::xyz(b.pos[i]), |j, _, r2| {
                 if j != i {
                     u -= c * cohesion_tail(f64::from(r2).sqrt() / h);
                 }
